@@ -1,0 +1,3 @@
+# Table of contents of the pendlab course book; every page of book/ must appear here.
+format: jb-book
+root: intro

@@ -1,0 +1,1 @@
+"""Grading support for the exercise notebooks: the checks the test cells call."""
