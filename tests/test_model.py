@@ -271,7 +271,7 @@ def test_as_params():
     assert pendlab.as_params("b") is PRESETS["B"]
     with pytest.raises(ValueError, match=r"unknown preset 'D'; expected one of 'A', 'B', 'C'"):
         pendlab.as_params("D")
-    with pytest.raises(TypeError, match="expected a pendlab.Params or a preset name"):
+    with pytest.raises(TypeError, match=r"expected a pendlab\.Params or a preset name"):
         pendlab.as_params({"M": 1})
 
 
