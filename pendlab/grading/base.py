@@ -1,0 +1,183 @@
+"""The registry of graded checks that the exercise notebooks' test cells name.
+
+A test cell of an exercise notebook calls ``run_check(assignment, grade_id, globals())``. The same
+check runs in two places:
+
+- in the student's own kernel, as a self-check, with the student's objects in the namespace;
+- in the grader's clean process, which computes the authoritative score, with a namespace whose
+  entries are stand-ins that forward every call to the student's code in an isolated child
+  process and bring back plain data.
+
+So a check only passes plain data to a student's function (floats, ints, strings, numpy arrays,
+lists, :class:`pendlab.Params`) and only relies on plain data coming back (numbers, arrays,
+lists, tuples, dicts of those): it converts every answer with ``numpy.asarray`` and never relies
+on object identity or on anything else in the student's namespace.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "ASSIGNMENTS",
+    "Answers",
+    "CheckFailed",
+    "GradedCheck",
+    "checks_for",
+    "graded_check",
+    "run_check",
+]
+
+#: Assignment ids, in course order, and the module that registers each one's checks.
+ASSIGNMENTS: dict[str, str] = {
+    "01-nonlinear-model": "pendlab.grading.ex01_nonlinear_model",
+    "02-state-feedback": "pendlab.grading.ex02_state_feedback",
+    "03-feedback-on-nonlinear": "pendlab.grading.ex03_feedback_on_nonlinear",
+    "04-saturation": "pendlab.grading.ex04_saturation",
+    "05-observer": "pendlab.grading.ex05_observer",
+    "06-output-feedback": "pendlab.grading.ex06_output_feedback",
+}
+
+
+class CheckFailed(AssertionError):
+    """A graded check failed; the message tells the student what to fix, never the answer."""
+
+
+class Answers:
+    """The student's answers a check may use: a read-only view of a namespace.
+
+    Looking up a name the notebook does not define raises :class:`CheckFailed` saying which
+    name is missing, so a student who skipped a cell learns what to run.
+    """
+
+    def __init__(self, namespace: Mapping[str, Any], names: tuple[str, ...]):
+        self._namespace = namespace
+        self._names = names
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._names:
+            raise KeyError(f"check asked for {name!r}, which it does not declare")
+        try:
+            return self._namespace[name]
+        except KeyError:
+            raise CheckFailed(
+                f"your notebook does not define `{name}` — write it in its answer cell and run "
+                "that cell before this one"
+            ) from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._names and name in self._namespace
+
+
+CheckFunction = Callable[[Answers, bool], None]
+
+
+@dataclass(frozen=True)
+class GradedCheck:
+    """One autograded test cell of an exercise notebook.
+
+    Attributes
+    ----------
+    assignment : str
+        The assignment id, e.g. ``"02-state-feedback"``.
+    grade_id : str
+        The nbgrader ``grade_id`` of the test cell.
+    points : float
+        The cell's points; equal to those in the source notebook.
+    names : tuple of str
+        The names the student's notebook must define for this check.
+    description : str
+        What the check proves, in a sentence.
+    check : callable
+        ``check(answers, hidden)``: raises :class:`CheckFailed` if the answer is wrong. With
+        ``hidden=True`` it also runs the hidden cases (other presets, unseen parameters).
+    """
+
+    assignment: str
+    grade_id: str
+    points: float
+    names: tuple[str, ...]
+    description: str
+    check: CheckFunction
+
+    def run(self, namespace: Mapping[str, Any], *, hidden: bool = False) -> None:
+        """Run the check against a namespace; raise :class:`CheckFailed` if it fails."""
+        self.check(Answers(namespace, self.names), hidden)
+
+
+_REGISTRY: dict[str, dict[str, GradedCheck]] = {}
+
+
+def graded_check(
+    assignment: str, grade_id: str, *, points: float, names: tuple[str, ...], description: str
+) -> Callable[[CheckFunction], CheckFunction]:
+    """Register the decorated ``check(answers, hidden)`` as the check of one test cell."""
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"unknown assignment {assignment!r}; expected one of {list(ASSIGNMENTS)}")
+
+    def register(check: CheckFunction) -> CheckFunction:
+        checks = _REGISTRY.setdefault(assignment, {})
+        if grade_id in checks:
+            raise ValueError(f"{assignment}: grade_id {grade_id!r} is registered twice")
+        checks[grade_id] = GradedCheck(
+            assignment=assignment,
+            grade_id=grade_id,
+            points=float(points),
+            names=tuple(names),
+            description=description,
+            check=check,
+        )
+        return check
+
+    return register
+
+
+def checks_for(assignment: str) -> dict[str, GradedCheck]:
+    """The graded checks of an assignment, by grade_id.
+
+    Raises
+    ------
+    ValueError
+        For an unknown assignment id.
+    """
+    try:
+        module = ASSIGNMENTS[assignment]
+    except KeyError:
+        raise ValueError(
+            f"unknown assignment {assignment!r}; expected one of {list(ASSIGNMENTS)}"
+        ) from None
+    importlib.import_module(module)
+    return dict(_REGISTRY.get(assignment, {}))
+
+
+def run_check(
+    assignment: str, grade_id: str, namespace: Mapping[str, Any], *, hidden: bool = False
+) -> None:
+    """Run one graded check from a notebook's test cell.
+
+    Parameters
+    ----------
+    assignment, grade_id : str
+        Which check: the assignment id and the test cell's grade_id.
+    namespace : mapping
+        Where the student's answers live; in a notebook, ``globals()``.
+    hidden : bool, default False
+        Also run the hidden cases. The visible self-check runs the visible cases only.
+
+    Raises
+    ------
+    CheckFailed
+        With a message the student can act on.
+    ValueError
+        If the assignment or the grade_id is unknown.
+    """
+    checks = checks_for(assignment)
+    try:
+        graded = checks[grade_id]
+    except KeyError:
+        raise ValueError(f"{assignment} has no graded check {grade_id!r}") from None
+    graded.run(namespace, hidden=hidden)
+    print(f"✓ {graded.description}")
