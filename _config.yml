@@ -20,15 +20,43 @@ parse:
     - deflist
     - substitution
 
+# The repository the launch buttons and "edit"/"source" links point at. Change `url` (and
+# `branch`) to the course's own public repository; see the preface.
+repository:
+  url: https://github.com/pendlab/pendlab
+  path_to_book: book
+  branch: main
+
+# Launch buttons on every chapter. `jupyterhub_url` is the course's JupyterHub; leave it empty to
+# hide that button.
+launch_buttons:
+  notebook_interface: jupyterlab
+  binderhub_url: https://mybinder.org
+  colab_url: https://colab.research.google.com
+  jupyterhub_url: https://jupyterhub.example.org
+
 html:
   use_search_button: true
   use_download_button: true
+  use_repository_button: true
   home_page_in_navbar: true
 
 sphinx:
+  extra_extensions:
+    - sphinx_exercise
+    - sphinx.ext.autodoc
+    - sphinx.ext.napoleon
   config:
     nb_execution_show_tb: true
     nb_execution_raise_on_error: true
+    nb_render_markdown_format: myst
     numfig: true
     math_numfig: true
     suppress_warnings: []
+    # MathJax is shipped with the book (book/_static/mathjax) so that the mathematics renders
+    # offline; the path is relative to the built book's _static folder.
+    mathjax_path: mathjax/tex-chtml-full.js
+    autodoc_member_order: bysource
+    autodoc_typehints: none
+    napoleon_google_docstring: false
+    napoleon_numpy_docstring: true

@@ -1,0 +1,140 @@
+"""The book builds strictly and every page works in a real browser (headless Chromium).
+
+The build is `make book`'s command, into the repository's own ``_build`` so that the execution
+cache is shared with `make book`. Then every page of the table of contents is loaded from a local
+web server and inspected after MathJax has typeset it: the mathematics is rendered, every image
+and animation has loaded, no cell shows an error, and every internal link points at a file and an
+anchor that exist.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+import pytest
+from book_browser import (
+    BOOK,
+    BUILD_ARGS,
+    HTML,
+    INSPECT_PAGE,
+    ROOT,
+    WAIT_FOR_MATHJAX,
+    anchors,
+    chromium,
+    find_browser,
+    serve,
+    source_pages,
+    toc_pages,
+)
+
+
+def test_every_page_is_in_the_table_of_contents():
+    pages = toc_pages()
+    assert len(pages) == len(set(pages)), "a page appears twice in book/_toc.yml"
+    assert sorted(pages) == source_pages()
+
+
+@pytest.fixture(scope="module")
+def built_book() -> Path:
+    jupyter_book = Path(sys.executable).parent / "jupyter-book"
+    result = subprocess.run(
+        [str(jupyter_book), *BUILD_ARGS],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=900,
+    )
+    log = result.stdout + result.stderr
+    assert result.returncode == 0, f"the strict book build failed:\n{log[-6000:]}"
+    return HTML
+
+
+@pytest.fixture(scope="module")
+def browser():
+    found = find_browser()
+    if isinstance(found, str):
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI=true and no browser: {found}")
+        pytest.skip(found)
+    with chromium(*found) as driver:
+        yield driver
+
+
+@pytest.fixture(scope="module")
+def pages_in_browser(built_book, browser):
+    """Each page of the toc, loaded in Chromium and inspected: {page: report}."""
+    reports = {}
+    with serve(built_book) as base:
+        for page in toc_pages():
+            assert (built_book / f"{page}.html").is_file(), f"{page}.html was not built"
+            browser.get(f"{base}{page}.html")
+            mathjax = browser.execute_async_script(WAIT_FOR_MATHJAX)
+            report = browser.execute_script(INSPECT_PAGE)
+            report["mathjax"] = mathjax
+            report["base"] = base
+            reports[page] = report
+    return reports
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_renders_its_mathematics(pages_in_browser, page):
+    report = pages_in_browser[page]
+    if report["math"] == 0:
+        assert report["mjx"] == 0
+        return
+    assert report["mathjax"] == "typeset", f"MathJax did not run: {report['mathjax']}"
+    assert report["rendered"] == report["math"], (
+        f"{report['math'] - report['rendered']} of {report['math']} formulas were not typeset"
+    )
+    assert not report["mathErrors"], f"TeX errors: {report['mathErrors']}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_images_and_animations_load(pages_in_browser, page):
+    report = pages_in_browser[page]
+    broken = [image["src"][:120] for image in report["images"] if not image["loaded"]]
+    assert not broken, f"images that did not load: {broken}"
+    for animation in report["animations"]:
+        assert animation["loaded"], "an animation's first frame did not load"
+        assert animation["frames"] > 1, "an animation has no frames"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_shows_no_error(pages_in_browser, page):
+    report = pages_in_browser[page]
+    assert not report["errors"], f"error output on the page: {report['errors']}"
+    assert "Traceback (most recent call last)" not in report["text"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_internal_links_resolve(pages_in_browser, page):
+    report = pages_in_browser[page]
+    base = report["base"]
+    dangling = []
+    for link in report["links"]:
+        if not link.startswith(base):
+            continue
+        parts = urlsplit(link)
+        target = HTML / unquote(parts.path.lstrip("/"))
+        if target.is_dir():
+            target = target / "index.html"
+        if not target.is_file() or (
+            parts.fragment
+            and target.suffix == ".html"
+            and unquote(parts.fragment) not in anchors(target)
+        ):
+            dangling.append(link)
+    assert not dangling, f"internal links to nothing: {dangling}"
+
+
+def test_the_book_folder_has_the_offline_mathjax():
+    assert (BOOK / "_static" / "mathjax" / "tex-chtml-full.js").is_file()
