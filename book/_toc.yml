@@ -9,3 +9,5 @@ parts:
     numbered: true
     chapters:
       - file: system
+      - file: equations
+      - file: linearisation
