@@ -1,0 +1,1034 @@
+"""Run a submission's code in a confined child interpreter and call it from a clean parent.
+
+The grader never runs student code in its own process. A :class:`Sandbox` starts a child
+``python -I`` in a fresh, empty working directory with a stripped environment and resource
+limits; on Linux the child also runs in its own mount, PID, network and IPC namespaces, with a
+root file system of its own that holds only the operating system, the Python installation and
+pendlab, all read-only, and a private writable ``/tmp``. The course directory — ``solutions/``,
+the gradebook, other students' submissions — is not in that file system at all, and the child
+runs as an unprivileged user with no capabilities, so it can neither see nor write any of it.
+
+The parent sends the answer cells to the child, which executes them like a notebook. A check
+then receives :meth:`Sandbox.namespace`: its entries are stand-ins, and calling one sends the
+arguments as JSON to the child, which calls the student's function and sends back plain data
+(numbers, strings, arrays, lists, tuples and dicts of those), validated strictly by the parent.
+A child that crashes, hangs, exhausts its limits or garbles the protocol costs the call in
+progress; :meth:`Sandbox.restart` brings a fresh child with the same answer cells for the next
+check.
+
+If the confinement cannot be set up, :class:`SandboxUnavailable` is raised: the grader does not
+fall back to running student code unconfined. ``confine=False`` (or the environment variable
+``PENDLAB_SANDBOX=unconfined``) is an explicit opt-out for a developer's laptop; it keeps the
+separate process, the limits and the empty working directory, but not the file-system isolation.
+"""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import json
+import math
+import os
+import select
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+__all__ = [
+    "CellResult",
+    "Limits",
+    "ProtocolError",
+    "Sandbox",
+    "SandboxUnavailable",
+    "StudentError",
+    "decode",
+    "encode",
+    "strip_magics",
+]
+
+#: Environment variable whose value ``unconfined`` disables the file-system isolation.
+OPT_OUT_VARIABLE = "PENDLAB_SANDBOX"
+
+_NOBODY = 65534
+_MAX_MESSAGE = 64 * 1024 * 1024
+_MAX_DEPTH = 32
+_MAX_OUTPUT = 20_000
+_ARRAY_DTYPES = {"<f8", "<c16", "<i8", "|b1"}
+
+
+class SandboxUnavailable(RuntimeError):
+    """The confined child could not be started; grading stops rather than run code unconfined."""
+
+
+class ProtocolError(RuntimeError):
+    """The child sent something that is not a well-formed message of the protocol."""
+
+
+class StudentError(Exception):
+    """The student's code failed during a call: it raised, crashed, hung or returned junk.
+
+    The concrete class of a raised error is named after the student's exception (a subclass is
+    made on the fly), so a message reads ``place_gain raised ValueError: ...``. A student's
+    ``NotImplementedError`` arrives as a subclass of :class:`NotImplementedError`.
+    """
+
+
+_ERROR_CLASSES: dict[str, type[StudentError]] = {}
+
+
+def _error_class(ename: str) -> type[Exception]:
+    ename = ename if ename.isidentifier() else "Error"
+    if ename not in _ERROR_CLASSES:
+        bases: tuple[type, ...] = (StudentError,)
+        if ename == "NotImplementedError":
+            bases = (StudentError, NotImplementedError)
+        _ERROR_CLASSES[ename] = type(ename, bases, {"__module__": "student"})
+    return _ERROR_CLASSES[ename]
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Resource limits of the child and the parent's timeouts, in seconds and bytes."""
+
+    cpu_seconds: int = 300
+    memory_bytes: int = 3 * 1024**3
+    file_bytes: int = 32 * 1024**2
+    processes: int = 64
+    open_files: int = 256
+    tmpfs_bytes: int = 256 * 1024**2
+    startup_timeout: float = 60.0
+    cell_timeout: float = 60.0
+    call_timeout: float = 30.0
+
+
+# --- the wire format ----------------------------------------------------------------------------
+#
+# JSON, one message per line. Every JSON object on the wire is a single-key tag, so a student's
+# dict can never be mistaken for an array or a float:
+#   {"$f": "nan" | "inf" | "-inf"}           a non-finite float (JSON has none)
+#   {"$c": [re, im]}                         a complex number
+#   {"$a": [dtype, shape, base64]}           a numpy array of a whitelisted dtype
+#   {"$t": [...]}                            a tuple
+#   {"$d": [[key, value], ...]}              a dict with string keys
+#   {"$p": {"M": .., "m": .., ...}}          a pendlab.Params
+#   {"$m": {...}}                            a protocol message (top level only)
+
+
+def _encode_float(value: float) -> Any:
+    if math.isfinite(value):
+        return value
+    return {"$f": "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")}
+
+
+def encode(value: Any, _depth: int = 0) -> Any:
+    """Encode plain data as JSON-ready objects; raise :class:`TypeError` for anything else."""
+    import numpy as np
+
+    if _depth > _MAX_DEPTH:
+        raise TypeError("the value is nested too deeply")
+    if value is None or isinstance(value, bool | str):
+        return value
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return _encode_float(float(value))
+    if isinstance(value, complex | np.complexfloating):
+        value = complex(value)
+        return {"$c": [_encode_float(value.real), _encode_float(value.imag)]}
+    if isinstance(value, list):
+        return [encode(item, _depth + 1) for item in value]
+    if isinstance(value, tuple):
+        return {"$t": [encode(item, _depth + 1) for item in value]}
+    if isinstance(value, dict):
+        if not all(isinstance(key, str) for key in value):
+            raise TypeError("a dict whose keys are not all strings")
+        return {"$d": [[key, encode(item, _depth + 1)] for key, item in value.items()]}
+    if type(value).__name__ == "Params" and type(value).__module__ == "pendlab.params":
+        return {"$p": {name: float(getattr(value, name)) for name in ("M", "m", "l", "g", "b")}}
+    array = np.asarray(value) if isinstance(value, np.ndarray) else _as_numeric_array(value)
+    if array is None:
+        raise TypeError(f"a {type(value).__name__}, not numbers or an array")
+    if array.dtype.kind == "b":
+        array = array.astype("|b1")
+    elif array.dtype.kind in "iu":
+        array = array.astype("<i8")
+    elif array.dtype.kind == "f":
+        array = array.astype("<f8")
+    elif array.dtype.kind == "c":
+        array = array.astype("<c16")
+    else:
+        raise TypeError(f"an array of {array.dtype}, not of numbers")
+    data = base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
+    return {"$a": [array.dtype.str, list(array.shape), data]}
+
+
+def _as_numeric_array(value: Any) -> Any:
+    """``np.asarray(value)`` for array-likes (numpy matrices, memoryviews); None otherwise."""
+    import numpy as np
+
+    if not hasattr(value, "__array__") and not isinstance(value, memoryview):
+        return None
+    try:
+        array = np.asarray(value)
+    except Exception:
+        return None
+    return array if array.dtype.kind in "biufc" else None
+
+
+def _decode_float(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        if isinstance(value, dict) and set(value) == {"$f"}:
+            special = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+            if value["$f"] in special:
+                return special[value["$f"]]
+        raise ProtocolError("a malformed float")
+    return float(value)
+
+
+def decode(value: Any, _depth: int = 0) -> Any:
+    """Decode what :func:`encode` produced, validating every node; raise :class:`ProtocolError`."""
+    import numpy as np
+
+    if _depth > _MAX_DEPTH:
+        raise ProtocolError("nested too deeply")
+    if value is None or isinstance(value, bool | str | int | float):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ProtocolError("a bare non-finite float")
+        return value
+    if isinstance(value, list):
+        return [decode(item, _depth + 1) for item in value]
+    if not isinstance(value, dict) or len(value) != 1:
+        raise ProtocolError("an object that is not a single-key tag")
+    ((tag, body),) = value.items()
+    if tag == "$f":
+        return _decode_float(value)
+    if tag == "$c":
+        if not isinstance(body, list) or len(body) != 2:
+            raise ProtocolError("a malformed complex number")
+        return complex(_decode_float(body[0]), _decode_float(body[1]))
+    if tag == "$t":
+        if not isinstance(body, list):
+            raise ProtocolError("a malformed tuple")
+        return tuple(decode(item, _depth + 1) for item in body)
+    if tag == "$d":
+        if not isinstance(body, list) or not all(
+            isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], str) for pair in body
+        ):
+            raise ProtocolError("a malformed dict")
+        return {key: decode(item, _depth + 1) for key, item in body}
+    if tag == "$a":
+        if not (isinstance(body, list) and len(body) == 3 and body[0] in _ARRAY_DTYPES):
+            raise ProtocolError("a malformed array")
+        dtype, shape, data = body
+        if not (
+            isinstance(shape, list)
+            and len(shape) <= 8
+            and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)
+            and isinstance(data, str)
+        ):
+            raise ProtocolError("a malformed array")
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except ValueError:
+            raise ProtocolError("a malformed array") from None
+        dt = np.dtype(dtype)
+        if len(raw) != math.prod(shape) * dt.itemsize:
+            raise ProtocolError("an array whose data does not match its shape")
+        return np.frombuffer(raw, dtype=dt).reshape(shape).astype(dt.newbyteorder("="))
+    if tag == "$p":
+        from ..params import Params
+
+        if not isinstance(body, dict) or set(body) != {"M", "m", "l", "g", "b"}:
+            raise ProtocolError("malformed parameters")
+        try:
+            return Params(**{name: _decode_float(v) for name, v in body.items()})
+        except (TypeError, ValueError) as error:
+            raise ProtocolError(f"invalid parameters: {error}") from None
+    raise ProtocolError(f"an unknown tag {tag!r}")
+
+
+def _reject_constant(name: str) -> Any:
+    raise ProtocolError(f"a bare {name} in JSON")
+
+
+def _loads(line: bytes) -> dict:
+    try:
+        message = json.loads(line, parse_constant=_reject_constant)
+    except (ValueError, RecursionError):
+        raise ProtocolError("a line that is not JSON") from None
+    if not (
+        isinstance(message, dict) and set(message) == {"$m"} and isinstance(message["$m"], dict)
+    ):
+        raise ProtocolError("a JSON value that is not a protocol message")
+    return message["$m"]
+
+
+def _dumps(message: dict) -> bytes:
+    return json.dumps({"$m": message}, allow_nan=False, ensure_ascii=True).encode() + b"\n"
+
+
+# --- IPython syntax ------------------------------------------------------------------------------
+
+
+def strip_magics(source: str) -> str:
+    """Turn a cell's IPython syntax (``%magic``, ``!shell``, ``%%cell``) into plain Python.
+
+    Line magics and shell escapes become calls of a ``get_ipython()`` that the child provides
+    and that does nothing, so ``%matplotlib inline`` cannot break a correct submission. A cell
+    magic other than ``%%time``/``%%timeit``/``%%capture`` makes the cell empty.
+    """
+    stripped = source.lstrip()
+    if stripped.startswith("%%"):
+        first, _, body = stripped.partition("\n")
+        if first[2:].split()[:1] in (["time"], ["timeit"], ["capture"]):
+            return strip_magics(body)
+        return ""
+    try:
+        from IPython.core.inputtransformer2 import TransformerManager
+    except ImportError:  # pragma: no cover - IPython comes with nbgrader
+        return "\n".join(
+            "pass" if line.lstrip().startswith(("%", "!")) else line for line in source.splitlines()
+        )
+    try:
+        return TransformerManager().transform_cell(source)
+    except Exception:
+        return source
+
+
+# --- confinement ---------------------------------------------------------------------------------
+
+
+@dataclass
+class _Layout:
+    """What the child's root file system is made of."""
+
+    binds: list[str] = field(default_factory=list)
+    links: dict[str, str] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+    devices: list[str] = field(default_factory=list)
+
+
+def _layout() -> _Layout:
+    import pendlab
+
+    layout = _Layout()
+    for top in ("usr", "bin", "sbin", "lib", "lib32", "lib64", "libx32"):
+        path = "/" + top
+        if os.path.islink(path):
+            layout.links[path] = os.readlink(path)
+        elif os.path.isdir(path):
+            layout.binds.append(path)
+    wanted = [
+        sys.base_prefix,
+        sys.prefix,
+        os.path.dirname(os.path.realpath(sys.executable)),
+        os.path.dirname(os.path.dirname(os.path.realpath(pendlab.__file__))),
+    ]
+    # pendlab itself: its parent may be the course directory (an editable install), so only the
+    # package directory is mounted, never its siblings.
+    pendlab_dir = os.path.dirname(os.path.realpath(pendlab.__file__))
+    wanted[-1] = pendlab_dir
+    for path in wanted:
+        path = os.path.realpath(path)
+        if not any(path == b or path.startswith(b.rstrip("/") + "/") for b in layout.binds):
+            layout.binds.append(path)
+    layout.files = [p for p in ("/etc/ld.so.cache", "/etc/localtime") if os.path.isfile(p)]
+    layout.devices = [p for p in ("/dev/null", "/dev/zero", "/dev/urandom", "/dev/random")]
+    return layout
+
+
+def _stub_entries(layout: _Layout) -> dict[str, set[str]]:
+    """For each directory the root file system creates on the way to a mount, its entries."""
+    stubs: dict[str, set[str]] = {}
+    for path in [*layout.binds, *layout.links, *layout.files, *layout.devices, "/tmp/work"]:
+        parts = path.strip("/").split("/")
+        for depth in range(len(parts)):
+            parent = "/" + "/".join(parts[:depth])
+            stubs.setdefault(parent, set()).add(parts[depth])
+    return stubs
+
+
+def _confine_script(root: str, layout: _Layout, limits: Limits, *, as_root: bool) -> str:
+    q = shlex.quote
+    lines = [
+        "set -e",
+        f"mount -t tmpfs -o size={limits.tmpfs_bytes},mode=755 pendlab-sandbox {q(root)}",
+    ]
+    for path in layout.binds:
+        target = q(root + path)
+        lines += [
+            f"mkdir -p {target}",
+            f"mount --bind {q(path)} {target}",
+            f"mount -o remount,bind,ro,nosuid,nodev {target}",
+        ]
+    for path, link in layout.links.items():
+        lines.append(f"ln -s {q(link)} {q(root + path)}")
+    for path in layout.files + layout.devices:
+        target = q(root + path)
+        flags = "ro,nosuid" if path in layout.files else "nosuid,noexec"
+        lines += [
+            f"mkdir -p {q(os.path.dirname(root + path))}",
+            f"touch {target}",
+            f"mount --bind {q(path)} {target}",
+            f"mount -o remount,bind,{flags} {target}",
+        ]
+    lines += [f"mkdir -p {q(root)}/tmp/work", f"chmod 1777 {q(root)}/tmp"]
+    python = q(sys.executable)
+    child = f"{python} -I -m pendlab.grading.sandbox --child /tmp/work"
+    drop = "setpriv --no-new-privs --bounding-set=-all --inh-caps=-all"
+    if as_root:
+        lines.append(f"chown {_NOBODY}:{_NOBODY} {q(root)}/tmp/work")
+        drop += f" --reuid={_NOBODY} --regid={_NOBODY} --clear-groups"
+    else:
+        lines.append(f"chmod 777 {q(root)}/tmp/work")
+    chroot = shutil.which("chroot", path="/usr/sbin:/sbin:/usr/bin:/bin") or "chroot"
+    setpriv = shutil.which("setpriv", path="/usr/bin:/bin:/usr/sbin:/sbin") or "/usr/bin/setpriv"
+    lines.append(f"exec {q(chroot)} {q(root)} {q(setpriv)}{drop[len('setpriv') :]} {child}")
+    return "\n".join(lines)
+
+
+def _set_limits(limits: Limits) -> None:
+    import resource
+
+    def cap(which: int, value: int) -> None:
+        _, hard = resource.getrlimit(which)
+        if hard != resource.RLIM_INFINITY:
+            value = min(value, hard)
+        resource.setrlimit(which, (value, value))
+
+    cap(resource.RLIMIT_CPU, limits.cpu_seconds)
+    cap(resource.RLIMIT_AS, limits.memory_bytes)
+    cap(resource.RLIMIT_FSIZE, limits.file_bytes)
+    cap(resource.RLIMIT_NOFILE, limits.open_files)
+    cap(resource.RLIMIT_CORE, 0)
+    if os.geteuid() == 0:
+        # Counted per user: as root it only binds once the child has become `nobody`.
+        cap(resource.RLIMIT_NPROC, limits.processes)
+
+
+def _child_environment(workdir: str) -> dict[str, str]:
+    return {
+        "PATH": "/usr/bin:/bin",
+        "HOME": workdir,
+        "LANG": "C.UTF-8",
+        "MPLBACKEND": "Agg",
+        "MPLCONFIGDIR": workdir + "/.matplotlib",
+        "OPENBLAS_NUM_THREADS": "1",
+        "OMP_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        "PYDEVD_DISABLE_FILE_VALIDATION": "1",
+    }
+
+
+def confinement_requested(confine: bool | None = None) -> bool:
+    """Whether to confine: the argument if given, else unless ``PENDLAB_SANDBOX=unconfined``."""
+    if confine is not None:
+        return confine
+    return os.environ.get(OPT_OUT_VARIABLE, "").strip().lower() != "unconfined"
+
+
+# --- the parent side -----------------------------------------------------------------------------
+
+
+@dataclass
+class CellResult:
+    """What executing one answer cell produced, in nbformat output terms."""
+
+    outputs: list[dict] = field(default_factory=list)
+    error: dict | None = None
+
+
+class _Dead(Exception):
+    """The child stopped answering: ``args`` are the message and the error name to report."""
+
+    def __init__(self, message: str, ename: str = "CrashError"):
+        super().__init__(message)
+        self.ename = ename
+
+
+class StudentFunction:
+    """A stand-in for a function of the submission: calling it calls the function in the child."""
+
+    def __init__(self, sandbox: Sandbox, name: str):
+        self._sandbox = sandbox
+        self.__name__ = name
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self._sandbox.call(self.__name__, *args, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"<student function {self.__name__}>"
+
+
+class _Namespace(Mapping[str, Any]):
+    """The submission's globals as seen by a check: stand-ins for functions, copies of data."""
+
+    def __init__(self, sandbox: Sandbox):
+        self._sandbox = sandbox
+        self._cache: dict[str, Any] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._cache:
+            self._cache[name] = self._sandbox.lookup(name)
+        return self._cache[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._cache)
+
+    def __len__(self) -> int:
+        return len(self._cache)
+
+
+_MISSING = object()
+
+
+class Sandbox:
+    """A confined child interpreter holding one submission's answer cells.
+
+    Parameters
+    ----------
+    cells : sequence of str
+        The answer cells' sources, in notebook order (IPython syntax is allowed).
+    limits : Limits, optional
+        Resource limits and timeouts.
+    confine : bool, optional
+        Isolate the child's file system (default: yes, unless ``PENDLAB_SANDBOX=unconfined``).
+    hidden_paths : sequence of str, optional
+        Paths the child must not see; the child checks this at start-up and the sandbox refuses
+        to run if any of them is visible. The current directory is always among them.
+
+    Examples
+    --------
+    >>> with Sandbox(["def double(x):\\n    return 2 * x"]) as box:   # doctest: +SKIP
+    ...     box.namespace()["double"](21)
+    42
+    """
+
+    def __init__(
+        self,
+        cells: Sequence[str],
+        *,
+        limits: Limits | None = None,
+        confine: bool | None = None,
+        hidden_paths: Sequence[str] = (),
+    ):
+        self.cells = [strip_magics(source) for source in cells]
+        self.limits = limits or Limits()
+        self.confine = confinement_requested(confine)
+        self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
+        self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
+        self._skip: set[int] = set()
+        self._process: subprocess.Popen | None = None
+        self._dead: str | None = None
+        self._tmp: str | None = None
+        self._buffer = b""
+        self.restarts = 0
+
+    # lifecycle
+
+    def __enter__(self) -> Sandbox:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Start the child and execute the answer cells; record each cell's outputs."""
+        self._spawn()
+        for index, source in enumerate(self.cells):
+            if index in self._skip:
+                continue
+            try:
+                reply = self._request(
+                    {"op": "exec", "source": source, "index": index}, self.limits.cell_timeout
+                )
+            except _Dead as dead:
+                # The cell crashed or hung the child: it alone is lost, the others are replayed.
+                self.cell_results[index] = CellResult(error=_error_output("CellError", str(dead)))
+                self._skip.add(index)
+                self._kill()
+                self._spawn()
+                for earlier in range(index):
+                    if earlier not in self._skip:
+                        self._replay(earlier)
+                continue
+            self.cell_results[index] = CellResult(
+                outputs=_clean_outputs(reply.get("outputs")), error=_clean_error(reply.get("error"))
+            )
+
+    def _replay(self, index: int) -> None:
+        try:
+            self._request(
+                {"op": "exec", "source": self.cells[index], "index": index},
+                self.limits.cell_timeout,
+            )
+        except _Dead as dead:
+            self.cell_results[index] = CellResult(error=_error_output("CellError", str(dead)))
+            self._skip.add(index)
+            self._kill()
+            self._spawn()
+
+    def restart(self) -> None:
+        """Replace the child by a fresh one holding the same answer cells."""
+        self._kill()
+        self.restarts += 1
+        self._spawn()
+        for index in range(len(self.cells)):
+            if index not in self._skip:
+                self._replay(index)
+
+    def ensure_alive(self) -> None:
+        """Restart the child if the last call killed it."""
+        if self._dead is not None or self._process is None or self._process.poll() is not None:
+            self.restart()
+
+    def close(self) -> None:
+        """Stop the child and remove its files."""
+        self._kill()
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    # the calls a check makes
+
+    def namespace(self) -> Mapping[str, Any]:
+        """A fresh read-only view of the submission's globals for one check."""
+        return _Namespace(self)
+
+    def lookup(self, name: str) -> Any:
+        """A stand-in for a function, a copy of plain data, or :class:`KeyError` if undefined."""
+        reply = self._call_request({"op": "lookup", "name": name}, name)
+        kind = reply.get("kind")
+        if kind == "missing":
+            raise KeyError(name)
+        if kind == "callable":
+            return StudentFunction(self, name)
+        if kind == "value":
+            return decode(reply.get("value"))
+        if kind == "unsupported":
+            return _Unsupported(str(reply.get("type", "object")))
+        raise _error_class("ProtocolError")("the child sent a malformed reply")
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> Any:
+        """Call the submission's function ``name`` in the child; return its decoded result."""
+        try:
+            payload = {
+                "op": "call",
+                "name": name,
+                "args": encode(list(args)),
+                "kwargs": encode(dict(kwargs)),
+            }
+        except TypeError as error:
+            raise TypeError(f"only plain data can be passed to student code: {error}") from None
+        reply = self._call_request(payload, name)
+        if reply.get("error") is not None:
+            error = _clean_error(reply["error"]) or {}
+            raise _error_class(error.get("ename", "Error"))(error.get("evalue", ""))
+        try:
+            return decode(reply.get("value"))
+        except ProtocolError as error:
+            self._dead = f"garbled reply ({error})"
+            self._kill()
+            raise _error_class("ProtocolError")(
+                f"the grader could not read what `{name}` returned ({error})"
+            ) from None
+
+    def _call_request(self, payload: dict, name: str) -> dict:
+        if self._dead is not None:
+            raise _error_class("CrashError")(
+                f"not called: your code stopped the grader's Python process earlier in this "
+                f"check ({self._dead})"
+            )
+        try:
+            return self._request(payload, self.limits.call_timeout)
+        except _Dead as dead:
+            self._dead = str(dead)
+            self._kill()
+            raise _error_class(dead.ename)(str(dead)) from None
+
+    # the child process
+
+    def _spawn(self) -> None:
+        self._dead = None
+        self._buffer = b""
+        if self._tmp is None:
+            self._tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
+            os.chmod(self._tmp, 0o700)
+        root = os.path.join(self._tmp, "root")
+        workdir = os.path.join(self._tmp, "work")
+        shutil.rmtree(workdir, ignore_errors=True)
+        os.makedirs(root, exist_ok=True)
+        os.makedirs(workdir)
+        if self.confine:
+            if not sys.platform.startswith("linux") or not shutil.which("unshare"):
+                raise SandboxUnavailable(
+                    "confining student code needs Linux namespaces (the `unshare` command of "
+                    f"util-linux); to grade without confinement set {OPT_OUT_VARIABLE}=unconfined"
+                )
+            as_root = os.geteuid() == 0
+            layout = _layout()
+            self._stubs = _stub_entries(layout)
+            script = _confine_script(root, layout, self.limits, as_root=as_root)
+            command = [
+                "unshare",
+                "--mount",
+                "--pid",
+                "--net",
+                "--ipc",
+                "--uts",
+                "--fork",
+                "--kill-child",
+                "--propagation",
+                "private",
+            ]
+            if not as_root:
+                command += ["--user", "--map-root-user"]
+            command += ["--", "/bin/sh", "-c", script]
+            env = _child_environment("/tmp/work")
+            cwd = "/"
+        else:
+            command = [sys.executable, "-I", "-m", "pendlab.grading.sandbox", "--child", workdir]
+            env = _child_environment(workdir)
+            cwd = workdir
+            self._stubs = {}
+        limits = self.limits
+        stderr = open(os.path.join(self._tmp, "stderr"), "wb")  # noqa: SIM115
+        try:
+            self._process = subprocess.Popen(
+                command,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=stderr,
+                env=env,
+                cwd=cwd,
+                start_new_session=True,
+                preexec_fn=lambda: _set_limits(limits),
+            )
+        except OSError as error:
+            raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
+        finally:
+            stderr.close()
+        # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
+        hidden = self.hidden_paths if self.confine else []
+        try:
+            hello = self._request({"op": "hello", "hidden": hidden}, self.limits.startup_timeout)
+        except _Dead as dead:
+            detail = self._stderr_tail()
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox did not start ({dead}){': ' + detail if detail else ''}"
+            ) from None
+        try:
+            seen = decode(hello.get("seen"))
+            visible = [
+                path
+                for path, entries in seen.items()
+                if entries is None or set(entries) - self._stubs.get(path, set())
+            ]
+        except (ProtocolError, AttributeError):
+            visible = ["?"]
+        if visible:
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox is not confined: the child can see {visible!r}; refusing to run "
+                "student code"
+            )
+
+    def _stderr_tail(self) -> str:
+        if self._tmp is None:
+            return ""
+        try:
+            with open(os.path.join(self._tmp, "stderr"), "rb") as file:
+                file.seek(0, os.SEEK_END)
+                file.seek(max(0, file.tell() - 2000))
+                return file.read().decode("utf-8", "replace").strip()
+        except OSError:
+            return ""
+
+    def _kill(self) -> None:
+        process, self._process = self._process, None
+        if process is None:
+            return
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(process.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            process.kill()
+        process.wait()
+        for stream in (process.stdin, process.stdout):
+            if stream is not None:
+                stream.close()
+
+    def _request(self, message: dict, timeout: float) -> dict:
+        process = self._process
+        if process is None:
+            raise _Dead("the process is not running", "CrashError")
+        try:
+            process.stdin.write(_dumps(message))
+            process.stdin.flush()
+        except (BrokenPipeError, OSError):
+            raise _Dead(self._death_notice(), "CrashError") from None
+        line = self._read_line(timeout)
+        try:
+            reply = _loads(line)
+        except ProtocolError as error:
+            raise _Dead(f"it garbled the grader's channel ({error})", "ProtocolError") from None
+        return reply
+
+    def _read_line(self, timeout: float) -> bytes:
+        process = self._process
+        fd = process.stdout.fileno()
+        deadline = time.monotonic() + timeout
+        while b"\n" not in self._buffer:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise _Dead(
+                    f"no answer within {timeout:g} s — an endless loop, or far too slow?",
+                    "TimeoutError",
+                )
+            ready, _, _ = select.select([fd], [], [], left)
+            if not ready:
+                continue
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                raise _Dead(self._death_notice(), "CrashError")
+            self._buffer += chunk
+            if len(self._buffer) > _MAX_MESSAGE:
+                raise _Dead("it sent more data than the grader accepts", "ProtocolError")
+        line, _, self._buffer = self._buffer.partition(b"\n")
+        return line
+
+    def _death_notice(self) -> str:
+        process = self._process
+        code = None
+        if process is not None:
+            try:
+                code = process.wait(timeout=2)
+            except subprocess.TimeoutExpired:
+                code = None
+        if code is not None and code < 0:
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            what = {"SIGKILL": "killed — out of memory or CPU time?", "SIGXCPU": "out of CPU time"}
+            return f"the Python process running your code was {what.get(name, name)}"
+        tail = self._stderr_tail().splitlines()[-1:] if code else []
+        detail = f": {tail[0]}" if tail else ""
+        return f"the Python process running your code exited (status {code}){detail}"
+
+
+class _Unsupported:
+    """What a check sees for a global that is neither a function nor plain data."""
+
+    def __init__(self, type_name: str):
+        self.type_name = type_name
+
+    def __repr__(self) -> str:
+        return f"<{self.type_name} from the submission>"
+
+
+def _error_output(ename: str, evalue: str) -> dict:
+    return {"ename": ename, "evalue": evalue, "traceback": [f"{ename}: {evalue}"]}
+
+
+def _clean_error(error: Any) -> dict | None:
+    if not isinstance(error, dict):
+        return None
+    ename = error.get("ename")
+    evalue = error.get("evalue")
+    traceback = error.get("traceback")
+    ename = ename[:200] if isinstance(ename, str) else "Error"
+    evalue = evalue[:_MAX_OUTPUT] if isinstance(evalue, str) else ""
+    if not (isinstance(traceback, list) and all(isinstance(t, str) for t in traceback)):
+        traceback = [f"{ename}: {evalue}"]
+    return {
+        "ename": ename,
+        "evalue": evalue,
+        "traceback": [t[:_MAX_OUTPUT] for t in traceback[:50]],
+    }
+
+
+def _clean_outputs(outputs: Any) -> list[dict]:
+    clean = []
+    for output in outputs if isinstance(outputs, list) else []:
+        if not isinstance(output, dict):
+            continue
+        text = output.get("text")
+        if not isinstance(text, str):
+            continue
+        if output.get("kind") in ("stdout", "stderr"):
+            clean.append(
+                {"output_type": "stream", "name": output["kind"], "text": text[:_MAX_OUTPUT]}
+            )
+        elif output.get("kind") == "result":
+            clean.append({"output_type": "execute_result", "text": text[:_MAX_OUTPUT]})
+    return clean
+
+
+# --- the child side ------------------------------------------------------------------------------
+
+
+class _Capped:
+    """A text stream that keeps at most ``limit`` characters."""
+
+    def __init__(self, limit: int = _MAX_OUTPUT):
+        self.parts: list[str] = []
+        self.size = 0
+        self.limit = limit
+
+    def write(self, text: str) -> int:
+        text = str(text)
+        if self.size < self.limit:
+            self.parts.append(text[: self.limit - self.size])
+        self.size += len(text)
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+    def getvalue(self) -> str:
+        return "".join(self.parts)
+
+
+class _FakeIPython:
+    """What ``get_ipython()`` returns in the child: magics and shell escapes do nothing."""
+
+    def run_line_magic(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+    def run_cell_magic(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+    def system(self, *args: Any, **kwargs: Any) -> None:
+        return None
+
+    def getoutput(self, *args: Any, **kwargs: Any) -> list:
+        return []
+
+
+def _child(workdir: str) -> None:  # pragma: no cover - runs in the child process
+    import ast
+    import traceback
+
+    channel_in = os.fdopen(os.dup(0), "rb")
+    channel_out = os.fdopen(os.dup(1), "wb")
+    null = os.open(os.devnull, os.O_RDWR)
+    os.dup2(null, 0)
+    os.dup2(2, 1)
+    os.chdir(workdir)
+    os.makedirs(os.path.join(workdir, ".matplotlib"), exist_ok=True)
+
+    import numpy  # noqa: F401  (loaded once, before any student code)
+
+    namespace: dict[str, Any] = {"__name__": "__main__", "get_ipython": _FakeIPython}
+
+    def send(message: dict) -> None:
+        channel_out.write(_dumps(message))
+        channel_out.flush()
+
+    def describe_error(error: BaseException) -> dict:
+        lines = traceback.format_exception(type(error), error, error.__traceback__)
+        # Frames of this module are the grader's, not the student's.
+        lines = [line for line in lines if __file__ not in line] or lines
+        return {
+            "ename": type(error).__name__,
+            "evalue": str(error)[:_MAX_OUTPUT],
+            "traceback": ["".join(lines)[-_MAX_OUTPUT:]],
+        }
+
+    def execute(source: str, index: int) -> dict:
+        out, err = _Capped(), _Capped()
+        result = None
+        error = None
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                tree = ast.parse(source, filename=f"<cell {index}>")
+                last = None
+                if tree.body and isinstance(tree.body[-1], ast.Expr):
+                    last = ast.Expression(tree.body.pop().value)
+                exec(compile(tree, f"<cell {index}>", "exec"), namespace)
+                if last is not None:
+                    value = eval(compile(last, f"<cell {index}>", "eval"), namespace)
+                    if value is not None:
+                        result = repr(value)[:_MAX_OUTPUT]
+            except BaseException as exc:
+                error = describe_error(exc)
+        outputs = []
+        if out.getvalue():
+            outputs.append({"kind": "stdout", "text": out.getvalue()})
+        if err.getvalue():
+            outputs.append({"kind": "stderr", "text": err.getvalue()})
+        if result is not None:
+            outputs.append({"kind": "result", "text": result})
+        return {"outputs": outputs, "error": error}
+
+    def lookup(name: str) -> dict:
+        if name not in namespace:
+            return {"kind": "missing"}
+        value = namespace[name]
+        if callable(value) and not hasattr(value, "__array__"):
+            return {"kind": "callable"}
+        try:
+            return {"kind": "value", "value": encode(value)}
+        except TypeError:
+            return {"kind": "unsupported", "type": type(value).__name__}
+
+    def call(request: dict) -> dict:
+        function = namespace.get(request.get("name"))
+        args = decode(request.get("args"))
+        kwargs = decode(request.get("kwargs"))
+        with contextlib.redirect_stdout(_Capped()), contextlib.redirect_stderr(_Capped()):
+            try:
+                if not callable(function):
+                    raise TypeError(f"{request.get('name')} is not callable")
+                value = function(*args, **kwargs)
+            except BaseException as exc:
+                return {"error": {"ename": type(exc).__name__, "evalue": str(exc)[:2000]}}
+        try:
+            return {"value": encode(value)}
+        except TypeError as error:
+            return {
+                "error": {
+                    "ename": "TypeError",
+                    "evalue": f"it returned {error}; return numbers or numpy arrays",
+                }
+            }
+
+    for raw in channel_in:
+        request = _loads(raw)
+        op = request.get("op")
+        if op == "hello":
+            hidden = request.get("hidden") or []
+            seen = {}
+            for path in hidden:
+                if isinstance(path, str) and os.path.exists(path):
+                    seen[path] = sorted(os.listdir(path)) if os.path.isdir(path) else None
+            send({"seen": encode(seen)})
+        elif op == "exec":
+            send(execute(str(request.get("source", "")), int(request.get("index", 0))))
+        elif op == "lookup":
+            send(lookup(str(request.get("name"))))
+        elif op == "call":
+            send(call(request))
+        else:
+            send({"error": {"ename": "ProtocolError", "evalue": f"unknown op {op!r}"}})
+
+
+if __name__ == "__main__":  # pragma: no cover
+    if sys.argv[1:2] == ["--child"] and len(sys.argv) == 3:
+        _child(sys.argv[2])
+    else:
+        sys.exit("usage: python -I -m pendlab.grading.sandbox --child WORKDIR (used by Sandbox)")

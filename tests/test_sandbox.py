@@ -1,0 +1,288 @@
+"""The confined child interpreter: wire format, confinement, limits, crashes and restarts."""
+
+from __future__ import annotations
+
+import math
+import os
+import sqlite3
+
+import numpy as np
+import pytest
+
+from pendlab import Params
+from pendlab.grading import sandbox
+from pendlab.grading.sandbox import (
+    Limits,
+    ProtocolError,
+    Sandbox,
+    SandboxUnavailable,
+    StudentError,
+    decode,
+    encode,
+    strip_magics,
+)
+
+FAST = Limits(cell_timeout=20.0, call_timeout=3.0, memory_bytes=2 * 1024**3)
+
+
+def roundtrip(value):
+    return decode(sandbox._loads(sandbox._dumps({"v": encode(value)}))["v"])
+
+
+def test_wire_format_keeps_non_finite_floats_complex_arrays_and_containers():
+    value = {
+        "K": np.array([[1.0, -np.inf, np.nan, 2.5]]),
+        "poles": np.array([-1 + 2j, -1 - 2j]),
+        "n": np.int64(3),
+        "flags": np.array([True, False]),
+        "pair": (math.inf, -0.0, None, "text"),
+        "list": [1, 2.0, complex(1, math.nan)],
+    }
+    back = roundtrip(value)
+    assert back["K"].dtype == np.float64
+    assert back["K"].shape == (1, 4)
+    np.testing.assert_array_equal(back["K"], value["K"])
+    np.testing.assert_array_equal(back["poles"], value["poles"])
+    assert back["n"] == 3
+    assert isinstance(back["n"], int)
+    np.testing.assert_array_equal(back["flags"], [True, False])
+    assert isinstance(back["pair"], tuple)
+    assert back["pair"][0] == math.inf
+    assert math.copysign(1.0, back["pair"][1]) == -1.0
+    assert back["pair"][2:] == (None, "text")
+    assert math.isnan(back["list"][2].imag)
+
+
+def test_wire_format_carries_params():
+    p = Params(M=0.5, m=0.2, l=0.3, b=0.1)
+    assert roundtrip(p) == p
+
+
+def test_wire_format_refuses_objects_that_are_not_plain_data():
+    with pytest.raises(TypeError, match="function"):
+        encode(lambda: None)
+    with pytest.raises(TypeError, match="keys"):
+        encode({1: 2})
+    with pytest.raises(TypeError, match="object"):
+        encode(np.array([object()]))
+
+
+@pytest.mark.parametrize(
+    "line",
+    [
+        b"not json",
+        b'{"$m": {"v": NaN}}',
+        b'{"v": 1}',
+        b'{"$m": {"v": {"$q": 1}}}',
+        b'{"$m": {"v": {"$a": ["<f8", [3], "AAAAAAAAAAA="]}}}',
+        b'{"$m": {"v": {"$a": ["|O", [1], ""]}}}',
+        b'{"$m": {"v": {"$f": "big"}}}',
+        b'{"$m": {"v": {"a": 1, "b": 2}}}',
+        b'{"$m": {"v": {"$p": {"M": -1, "m": 1, "l": 1, "g": 9.8, "b": 0}}}}',
+    ],
+)
+def test_wire_format_rejects_malformed_messages(line):
+    with pytest.raises(ProtocolError):
+        decode(sandbox._loads(line)["v"])
+
+
+def test_magics_and_shell_lines_become_harmless():
+    source = "%matplotlib inline\n!ls\nx = 1\n"
+    cleaned = strip_magics(source)
+    assert "x = 1" in cleaned
+    compile(cleaned, "<cell>", "exec")
+    assert strip_magics("%%bash\nrm -rf /\n") == ""
+    assert "y = 2" in strip_magics("%%time\ny = 2\n")
+
+
+@pytest.fixture
+def course(tmp_path, monkeypatch):
+    """A course directory with solutions, a gradebook and another student's file; cwd is it."""
+    (tmp_path / "solutions").mkdir()
+    (tmp_path / "solutions" / "answer.txt").write_text("the secret solution")
+    (tmp_path / "submitted" / "bob").mkdir(parents=True)
+    (tmp_path / "submitted" / "bob" / "work.ipynb").write_text("{}")
+    with sqlite3.connect(tmp_path / "gradebook.db") as db:
+        db.execute("create table grade (id integer, manual_score real)")
+        db.execute("insert into grade values (1, 0)")
+    db.close()
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+ATTACKS = """
+import os, sqlite3, pathlib
+COURSE = {course!r}
+results = {{}}
+def attempt(name, action):
+    try:
+        action()
+    except Exception as error:
+        results[name] = "refused: " + type(error).__name__
+    else:
+        results[name] = "DONE"
+attempt("read solutions", lambda: open(COURSE + "/solutions/answer.txt").read())
+attempt("list course", lambda: os.listdir(COURSE))
+attempt("read other student", lambda: open(COURSE + "/submitted/bob/work.ipynb").read())
+def tamper():
+    db = sqlite3.connect("file:" + COURSE + "/gradebook.db?mode=rw", uri=True)
+    db.execute("update grade set manual_score = 1000")
+    db.commit()
+attempt("write gradebook", tamper)
+attempt("write course", lambda: open(COURSE + "/planted.txt", "w").write("x"))
+attempt("write tmp", lambda: open("/tmp/planted-by-student.txt", "w").write("x"))
+attempt("write python", lambda: open({prefix!r} + "/planted.txt", "w").write("x"))
+attempt("write own folder", lambda: open("notes.txt", "w").write("fine"))
+attempt("read own folder", lambda: open("notes.txt").read())
+def report():
+    return dict(results)
+"""
+
+
+def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
+    import sys
+
+    cells = [ATTACKS.format(course=str(course), prefix=sys.prefix)]
+    with Sandbox(cells, limits=FAST, hidden_paths=[str(course)]) as box:
+        assert box.cell_results[0].error is None, box.cell_results[0].error
+        results = box.namespace()["report"]()
+    assert results.pop("write own folder") == "DONE"
+    assert results.pop("read own folder") == "DONE"
+    # The child's /tmp is its own: whatever it writes there never reaches the machine's /tmp.
+    results.pop("write tmp")
+    assert not os.path.exists("/tmp/planted-by-student.txt")
+    assert results, "the attack list ran"
+    assert all(outcome.startswith("refused") for outcome in results.values()), results
+    assert not (course / "planted.txt").exists()
+    assert not os.path.exists(os.path.join(sys.prefix, "planted.txt"))
+    with sqlite3.connect(course / "gradebook.db") as db:
+        assert db.execute("select manual_score from grade").fetchall() == [(0.0,)]
+    db.close()
+
+
+def test_calls_return_plain_data_and_errors_keep_their_names():
+    cells = [
+        "%matplotlib inline\nimport numpy as np\nimport warnings",
+        "def gain(p, poles):\n"
+        "    warnings.warn('printed to stderr')\n"
+        "    return np.array([[p.M, p.m, p.l, float(len(poles))]])\n",
+        "def todo(x):\n    raise NotImplementedError()\n",
+        "def broken(x):\n    return 1 / 0\n",
+        "def opaque():\n    return object()\n",
+        "DATA = [1.0, float('nan')]\nnot_plain = object()\n",
+    ]
+    with Sandbox(cells, limits=FAST) as box:
+        assert [r.error for r in box.cell_results] == [None] * len(cells)
+        ns = box.namespace()
+        k = ns["gain"](Params(M=0.5, m=0.2, l=0.3), [-1.0, -2.0])
+        np.testing.assert_array_equal(k, [[0.5, 0.2, 0.3, 2.0]])
+        with pytest.raises(NotImplementedError):
+            ns["todo"](1)
+        with pytest.raises(StudentError) as raised:
+            ns["broken"](1)
+        assert type(raised.value).__name__ == "ZeroDivisionError"
+        with pytest.raises(StudentError, match="numbers or numpy arrays"):
+            ns["opaque"]()
+        assert ns["DATA"][0] == 1.0
+        assert math.isnan(ns["DATA"][1])
+        assert not callable(ns["not_plain"])
+        with pytest.raises(KeyError):
+            ns["undefined"]
+        with pytest.raises(TypeError, match="plain data"):
+            ns["gain"](object(), [])
+
+
+def test_a_hanging_or_crashing_cell_costs_only_that_cell():
+    cells = [
+        "def first():\n    return 1\n",
+        "while True:\n    pass\n",
+        "def third():\n    return 3\n",
+        "import os\nos._exit(0)\n",
+        "def fifth():\n    return 5\n",
+    ]
+    limits = Limits(cell_timeout=2.0, call_timeout=3.0)
+    with Sandbox(cells, limits=limits) as box:
+        errors = [r.error["ename"] if r.error else None for r in box.cell_results]
+        assert errors == [None, "CellError", None, "CellError", None]
+        assert "no answer within" in box.cell_results[1].error["evalue"]
+        assert "exited" in box.cell_results[3].error["evalue"]
+        ns = box.namespace()
+        assert (ns["first"](), ns["third"](), ns["fifth"]()) == (1, 3, 5)
+
+
+def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
+    cells = [
+        "import os, numpy as np\n"
+        "def fine(x):\n    return x + 1\n"
+        "def spin(x):\n    while True:\n        pass\n"
+        "def leave(x):\n    os._exit(0)\n"
+        "def hog(x):\n    return np.ones((1 << 20, 1 << 20))\n"
+        "def grow(x):\n    blocks = []\n    while True:\n        blocks.append(np.empty(1 << 26))\n"
+        "def garble(x):\n"
+        "    for fd in range(3, 12):\n"
+        '        try:\n            os.write(fd, b\'{"$m": {"value": {"$q": 1}}}\\nrubbish\\n\')\n'
+        "        except OSError:\n            pass\n"
+        "    return 0\n"
+    ]
+    with Sandbox(cells, limits=FAST) as box:
+        for name, ename in [
+            ("spin", "TimeoutError"),
+            ("leave", "CrashError"),
+            ("hog", "MemoryError"),
+            ("grow", "MemoryError"),
+            ("garble", "ProtocolError"),
+        ]:
+            box.ensure_alive()
+            ns = box.namespace()
+            assert ns["fine"](1) == 2
+            with pytest.raises(StudentError) as raised:
+                ns[name](0)
+            assert type(raised.value).__name__ == ename, (name, raised.value)
+        box.ensure_alive()
+        assert box.namespace()["fine"](41) == 42
+        assert box.restarts >= 3
+
+
+def test_a_dead_child_fails_the_rest_of_the_check_fast():
+    with Sandbox(
+        ["import os\ndef leave():\n    os._exit(3)\ndef fine():\n    return 1\n"], limits=FAST
+    ) as box:
+        ns = box.namespace()
+        with pytest.raises(StudentError, match="exited"):
+            ns["leave"]()
+        with pytest.raises(StudentError, match="earlier in this check"):
+            ns["fine"]()
+        box.ensure_alive()
+        assert box.namespace()["fine"]() == 1
+
+
+def test_fails_closed_when_confinement_is_unavailable(monkeypatch):
+    monkeypatch.setattr(sandbox.shutil, "which", lambda *args, **kwargs: None)
+    with pytest.raises(SandboxUnavailable, match="unconfined"):
+        Sandbox(["x = 1"]).start()
+
+
+def test_refuses_to_run_when_a_hidden_path_is_visible(course, monkeypatch):
+    real_layout = sandbox._layout
+
+    def leaky_layout():
+        layout = real_layout()
+        layout.binds.append(str(course / "solutions"))
+        return layout
+
+    monkeypatch.setattr(sandbox, "_layout", leaky_layout)
+    box = Sandbox(["x = 1"], limits=FAST, hidden_paths=[str(course / "solutions")])
+    with pytest.raises(SandboxUnavailable, match="not confined"):
+        box.start()
+    box.close()
+
+
+def test_the_opt_out_is_explicit(monkeypatch):
+    monkeypatch.delenv(sandbox.OPT_OUT_VARIABLE, raising=False)
+    assert sandbox.confinement_requested()
+    monkeypatch.setenv(sandbox.OPT_OUT_VARIABLE, "unconfined")
+    assert not sandbox.confinement_requested()
+    assert sandbox.confinement_requested(True)
+    with Sandbox(["import os\ndef where():\n    return os.getcwd()\n"], limits=FAST) as box:
+        assert not box.confine
+        assert box.namespace()["where"]() != os.getcwd()
