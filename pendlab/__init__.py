@@ -5,20 +5,29 @@ the autograded exercises compute with. State x = (r, v, φ, ω), φ from the upw
 clockwise positive; input u = F; state feedback u = −K x.
 """
 
+from .feedback import as_gain, closed_loop_poles, saturate
 from .model import dynamics, energy, equilibrium, f, g, linearize, nlsys
+from .observer import kalman_gain, luenberger_gain
 from .params import PRESETS, Params, as_params
+from .simulate import Simulation  # binds pendlab.simulate to the module, not the function
 
 __all__ = [
     "PRESETS",
     "Params",
+    "Simulation",
+    "as_gain",
     "as_params",
+    "closed_loop_poles",
     "dynamics",
     "energy",
     "equilibrium",
     "f",
     "g",
+    "kalman_gain",
     "linearize",
+    "luenberger_gain",
     "nlsys",
+    "saturate",
 ]
 
 __version__ = "0.1.0"
