@@ -1,0 +1,22 @@
+"""nbgrader configuration of the pendlab course; run nbgrader from this directory.
+
+The instructor's notebooks (solutions and hidden tests) are the nbgrader *source* in
+``solutions/``; ``nbgrader generate_assignment`` writes the student versions to ``exercises/``,
+which is committed. Submissions, the gradebook and feedback stay local (see ``.gitignore``).
+"""
+
+c = get_config()  # noqa: F821 — provided by nbgrader when it loads this file
+
+c.CourseDirectory.course_id = "pendlab"
+c.CourseDirectory.root = "."
+c.CourseDirectory.source_directory = "solutions"
+c.CourseDirectory.release_directory = "exercises"
+
+# A solution notebook runs in well under 30 s; a submission that hangs must not stop the batch.
+c.ExecutePreprocessor.timeout = 120
+
+# zip_collect: submissions downloaded from a learning platform are files named
+# "<student>_<anything>_<assignment id>.ipynb" or "<student>_<assignment id>.ipynb".
+c.FileNameCollectorPlugin.named_regexp = (
+    r".*/(?P<student_id>[A-Za-z0-9.-]+)_(?:.*_)?(?P<file_id>\d\d-[a-z-]+\.ipynb)$"
+)

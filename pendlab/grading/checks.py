@@ -1,0 +1,278 @@
+"""Helpers the graded checks share: calling a student's function, reading its answer, references.
+
+Every helper turns whatever a student's code returns or raises into a :class:`CheckFailed` whose
+message names the function and says what was expected, never the expected values. The grader's
+own references are computed here with pendlab's model (:mod:`pendlab.model`) and scipy.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+from scipy.optimize import linear_sum_assignment
+
+from ..model import dynamics, linearize
+from ..params import PRESETS, Params, as_params
+from .base import Answers, CheckFailed
+
+__all__ = [
+    "as_array",
+    "as_gain",
+    "as_observer_gain",
+    "as_trajectory",
+    "call",
+    "converges",
+    "describe",
+    "linear_model",
+    "parameter_sets",
+    "poles_match",
+    "reference_run",
+    "rng_for",
+    "unseen_params",
+]
+
+_MAX_MESSAGE = 300
+
+
+def rng_for(label: str) -> np.random.Generator:
+    """A generator seeded from a label, so that a check draws the same cases on every run."""
+    return np.random.default_rng(zlib.crc32(label.encode()))
+
+
+def unseen_params(rng: np.random.Generator, n: int) -> list[Params]:
+    """`n` parameter sets none of the presets has: other masses, lengths and frictions."""
+    return [
+        Params(
+            M=rng.uniform(0.3, 2.0),
+            m=rng.uniform(0.05, 1.5),
+            l=rng.uniform(0.2, 1.5),
+            g=9.81,
+            b=rng.choice([0.0, rng.uniform(0.5, 8.0)]),
+        )
+        for _ in range(n)
+    ]
+
+
+def parameter_sets(label: str, hidden: bool, *, visible: Sequence[str] = ("A",), n_unseen: int = 2):
+    """The parameter sets a check tries: the visible presets, and with `hidden` all presets and
+    `n_unseen` parameter sets drawn for `label`."""
+    sets = [PRESETS[name] for name in visible]
+    if hidden:
+        sets += [p for name, p in PRESETS.items() if name not in visible]
+        sets += unseen_params(rng_for(label), n_unseen)
+    return sets
+
+
+def describe(p: Params) -> str:
+    """A short name of a parameter set for messages: the preset's name or the values."""
+    for name, preset in PRESETS.items():
+        if p == preset:
+            return f"preset {name}"
+    return f"Params(M={p.M:.3g}, m={p.m:.3g}, l={p.l:.3g}, g={p.g:.3g}, b={p.b:.3g})"
+
+
+def _short(text: object) -> str:
+    text = str(text)
+    return text if len(text) <= _MAX_MESSAGE else text[: _MAX_MESSAGE - 1] + "…"
+
+
+def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
+    """Call the student's function `name` with `args`; any failure becomes a CheckFailed.
+
+    Parameters
+    ----------
+    answers : Answers
+        The student's namespace.
+    name : str
+        The function's name.
+    *args
+        Plain arguments.
+    context : str, optional
+        What the call was for (e.g. ``"for preset B"``), appended to messages.
+    """
+    function = answers[name]
+    where = f" {context}" if context else ""
+    if not callable(function):
+        raise CheckFailed(
+            f"`{name}` should be a function; your notebook defines it as a "
+            f"{type(function).__name__}"
+        )
+    try:
+        return function(*args)
+    except CheckFailed:
+        raise
+    except NotImplementedError:
+        raise CheckFailed(
+            f"`{name}` is not written yet: replace `raise NotImplementedError()` in its answer "
+            "cell with your code, then run that cell"
+        ) from None
+    except Exception as error:
+        raise CheckFailed(
+            f"`{name}`{where} raised {type(error).__name__}: {_short(error)}"
+        ) from None
+
+
+def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> NDArray:
+    """`value` as a finite float array (of `shape`, if given), or a CheckFailed about `what`."""
+    if value is None:
+        raise CheckFailed(f"{what} is None — did you forget a `return`?")
+    if isinstance(value, str | bytes):
+        raise CheckFailed(f"{what} is a string ({_short(repr(value))}); expected numbers")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise CheckFailed(
+            f"{what} is a {type(value).__name__} that cannot be read as an array of numbers"
+        ) from None
+    if shape is not None and array.shape != shape:
+        raise CheckFailed(f"{what} has shape {array.shape}; expected {shape}")
+    if not np.all(np.isfinite(array)):
+        raise CheckFailed(f"{what} contains NaN or infinite values")
+    return array
+
+
+def as_gain(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
+    """A state-feedback gain as a (1, n) array, from a list, (n,), (1, n), (n, 1) or a matrix."""
+    array = as_array(value, what)
+    if array.size == n_states and array.ndim <= 2 and (array.ndim < 2 or 1 in array.shape):
+        return array.reshape(1, n_states)
+    raise CheckFailed(
+        f"{what} has shape {array.shape}; expected ({1}, {n_states}), one gain per state "
+        "(r, v, φ, ω), for u = −K x"
+    )
+
+
+def as_observer_gain(value: Any, what: str = "L") -> NDArray:
+    """An observer gain as a (4, 2) array; a (2, 4) one is reported as transposed."""
+    array = as_array(value, what)
+    if array.shape == (4, 2):
+        return array
+    if array.shape == (2, 4):
+        raise CheckFailed(f"{what} has shape (2, 4); expected (4, 2) — did you transpose?")
+    raise CheckFailed(
+        f"{what} has shape {array.shape}; expected (4, 2): one column per measured output (r, φ)"
+    )
+
+
+def as_trajectory(value: Any, what: str, n_times: int, n_rows: int = 4) -> NDArray:
+    """A trajectory as an (n_rows, T) array; (T, n_rows) is reported as transposed."""
+    array = as_array(value, what)
+    if array.shape == (n_rows, n_times):
+        return array
+    hint = ""
+    if array.shape == (n_times, n_rows):
+        hint = " — did you transpose? Trajectories are stored state by time"
+    raise CheckFailed(
+        f"{what} has shape {array.shape}; expected ({n_rows}, {n_times}): one row per "
+        f"{'state' if n_rows == 4 else 'signal'}, one column per time in t{hint}"
+    )
+
+
+def linear_model(p: Params | str) -> tuple[NDArray, NDArray, NDArray]:
+    """A, B, C of the upright linearisation (2)/(14), as arrays."""
+    sys = linearize(as_params(p), "upright")
+    return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+
+
+def _poly_close(a: NDArray, b: NDArray, rtol: float) -> bool:
+    pa, pb = np.real_if_close(np.poly(a)), np.real_if_close(np.poly(b))
+    scale = np.maximum(np.abs(pb), np.max(np.abs(pb)) * 1e-6)
+    return bool(np.all(np.abs(pa - pb) <= rtol * scale))
+
+
+def poles_match(actual: Any, expected: Any, rtol: float = 1e-3) -> bool:
+    """Whether two pole sets are equal up to order, each pole within a relative tolerance.
+
+    Poles that repeat (or nearly) are sensitive to rounding in K, so sets with repeated poles
+    are compared through their characteristic polynomials instead.
+    """
+    actual = np.asarray(actual, dtype=complex).ravel()
+    expected = np.asarray(expected, dtype=complex).ravel()
+    if actual.shape != expected.shape or not np.all(np.isfinite(actual)):
+        return False
+    gaps = np.abs(expected[:, None] - expected[None, :])
+    np.fill_diagonal(gaps, np.inf)
+    if expected.size > 1 and np.min(gaps) <= 1e-6 * max(1.0, np.max(np.abs(expected))):
+        return _poly_close(actual, expected, rtol)
+    distance = np.abs(expected[:, None] - actual[None, :])
+    rows, cols = linear_sum_assignment(distance)
+    tolerance = rtol * np.maximum(np.abs(expected[rows]), 1e-3)
+    return bool(np.all(distance[rows, cols] <= tolerance))
+
+
+def reference_run(
+    p: Params | str,
+    x0: Any,
+    t: NDArray,
+    *,
+    K: NDArray | None = None,
+    u_max: float | None = None,
+) -> tuple[NDArray, NDArray, bool]:
+    """The grader's own run of the nonlinear model (1)/(11), u = −K x, saturated at `u_max`.
+
+    Returns
+    -------
+    x : ndarray, shape (4, T)
+        The state at the times `t`; NaN after a fall.
+    u : ndarray, shape (T,)
+        The applied force.
+    fell : bool
+        Whether the rod fell (|φ| > π/2) or the cart ran away before t[-1].
+    """
+    p = as_params(p)
+    gain = np.zeros((1, 4)) if K is None else np.asarray(K, dtype=float).reshape(1, 4)
+
+    def force(x):
+        u = -(gain @ x)
+        return u if u_max is None else np.clip(u, -u_max, u_max)
+
+    def rhs(_, x):
+        return dynamics(x, force(x)[0], p)
+
+    def fallen(_, x):
+        return min(np.pi / 2 - abs(x[2]), 100.0 - abs(x[0]))
+
+    fallen.terminal = True
+    # The open-loop rod falls by design: follow it through its swings.
+    events = None if K is None else fallen
+    sol = solve_ivp(
+        rhs,
+        (t[0], t[-1]),
+        np.asarray(x0, dtype=float),
+        method="DOP853",
+        t_eval=t,
+        rtol=1e-10,
+        atol=1e-10,
+        events=events,
+    )
+    x = np.full((4, t.size), np.nan)
+    x[:, : sol.y.shape[1]] = sol.y
+    u = np.full(t.size, np.nan)
+    u[: sol.y.shape[1]] = force(sol.y)[0] if sol.y.size else []
+    return x, u, sol.status == 1
+
+
+def converges(
+    p: Params | str,
+    K: NDArray,
+    x0: Any,
+    *,
+    u_max: float | None = None,
+    t_final: float = 15.0,
+) -> bool:
+    """Whether u = −K x (saturated at `u_max`) brings the nonlinear model from x0 to rest upright.
+
+    "At rest upright" at `t_final`: |r| < 0.05 m, |v| < 0.05 m/s, |φ| < 0.01 rad, |ω| < 0.05
+    rad/s, and the rod never fell on the way.
+    """
+    t = np.array([0.0, t_final])
+    x, _, fell = reference_run(p, x0, t, K=K, u_max=u_max)
+    if fell:
+        return False
+    final = np.abs(x[:, -1])
+    return bool(np.all(final < np.array([0.05, 0.05, 0.01, 0.05])))

@@ -1,0 +1,123 @@
+"""Checks of exercise 5, the observer: observability, the gain L and the choice of its poles."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from ..params import PRESETS
+from .base import CheckFailed, graded_check
+from .checks import (
+    as_array,
+    as_observer_gain,
+    call,
+    describe,
+    linear_model,
+    parameter_sets,
+    poles_match,
+)
+
+ASSIGNMENT = "05-observer"
+POLES = (-5.0, -6.0, -7.0, -8.0)
+#: Hidden pole sets: one with repeated poles (two outputs allow multiplicity two), one faster.
+OTHER_POLES = ((-4.0, -4.0, -6.0, -6.0), (-10.0, -11.0, -12.0, -13.0))
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observability_matrix",
+    points=1,
+    names=("observability_matrix",),
+    description="observability_matrix(p) stacks C, CA, CA², CA³",
+)
+def check_observability_matrix(answers, hidden):
+    for p in parameter_sets(f"{ASSIGNMENT}/obsv", hidden):
+        A, _, C = linear_model(p)
+        answer = call(answers, "observability_matrix", p, context=f"for {describe(p)}")
+        what = f"observability_matrix(p) for {describe(p)}"
+        O = as_array(answer, what)
+        if O.shape == (4, 8):
+            raise CheckFailed(f"{what} has shape (4, 8); expected (8, 4) — did you transpose?")
+        if O.shape != (8, 4):
+            raise CheckFailed(f"{what} has shape {O.shape}; expected (8, 4): C, CA, CA², CA³")
+        if not np.allclose(O, control.obsv(A, C), rtol=1e-6, atol=1e-9):
+            raise CheckFailed(
+                f"{what} is not [C; CA; CA²; CA³] with the A and C of the upright linearisation"
+            )
+
+
+def _diagnose(L, p, A, C, poles):
+    if poles_match(np.linalg.eigvals(A + L @ C), poles):
+        return "these poles are those of A + LC; the observer's error obeys ė = (A − LC) e"
+    if poles_match(np.linalg.eigvals(A - L @ C), np.linalg.eigvals(A)):
+        return "A − LC still has the poles of the open loop: L does not move them"
+    if poles_match(np.linalg.eigvals(A - C.T @ L.T), poles):
+        return "L works for A − CᵀLᵀ, not A − LC — use duality: L = place(Aᵀ, Cᵀ, poles)ᵀ"
+    if p != PRESETS["A"]:
+        A_a, _, _ = linear_model("A")
+        if poles_match(np.linalg.eigvals(A_a - L @ C), poles):
+            return (
+                f"L is right for preset A but not for {describe(p)} — compute it from p instead "
+                "of using numbers"
+            )
+    return f"the poles of A − LC are not the requested ones for {describe(p)}"
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observer_gain",
+    points=3,
+    names=("observer_gain",),
+    description="observer_gain(p, poles) is a (4, 2) L with eig(A − LC) at the requested poles",
+)
+def check_observer_gain(answers, hidden):
+    pole_sets = [POLES, *OTHER_POLES] if hidden else [POLES]
+    for p in parameter_sets(f"{ASSIGNMENT}/gain", hidden):
+        A, _, C = linear_model(p)
+        for poles in pole_sets:
+            answer = call(answers, "observer_gain", p, list(poles), context=f"for {describe(p)}")
+            L = as_observer_gain(answer, f"L = observer_gain(p, poles) for {describe(p)}")
+            if not poles_match(np.linalg.eigvals(A - L @ C), poles):
+                raise CheckFailed(_diagnose(L, p, A, C, poles))
+
+
+#: Controller pole sets the observer's poles must beat.
+CONTROLLER_POLES = ((-1.0, -2.0, -3.0, -4.0),)
+OTHER_CONTROLLER_POLES = ((-0.5, -1.0, -1.5, -2.0), (-2.0, -4.0, -6.0, -9.0))
+
+
+def _poles(value, what):
+    if value is None:
+        raise CheckFailed(f"{what} is None — did you forget a `return`?")
+    try:
+        poles = np.asarray(value, dtype=complex).ravel()
+    except (TypeError, ValueError):
+        raise CheckFailed(f"{what} cannot be read as a list of numbers") from None
+    if poles.size != 4:
+        raise CheckFailed(f"{what} has {poles.size} poles; expected 4, one per state")
+    if not np.all(np.isfinite(poles)):
+        raise CheckFailed(f"{what} contains NaN or infinite values")
+    return poles
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observer_poles",
+    points=2,
+    names=("observer_poles",),
+    description="observer_poles(controller_poles) are stable and faster than the controller's",
+)
+def check_observer_poles(answers, hidden):
+    cases = CONTROLLER_POLES + (OTHER_CONTROLLER_POLES if hidden else ())
+    for controller in cases:
+        answer = call(answers, "observer_poles", list(controller))
+        poles = _poles(answer, "observer_poles(controller_poles)")
+        if np.max(poles.real) >= 0:
+            raise CheckFailed("some observer poles are not stable: every real part must be < 0")
+        if np.max(poles.real) >= min(controller):
+            raise CheckFailed(
+                "some observer poles are not faster than the controller's: every observer pole "
+                "needs a real part left of the fastest controller pole, for any controller_poles"
+            )
+        if np.any(np.abs(poles.imag) > 0) and not poles_match(poles, np.conj(poles)):
+            raise CheckFailed("complex observer poles must come in conjugate pairs")

@@ -1,0 +1,423 @@
+"""The graded checks: correct answers pass, each typical mistake fails with an actionable message.
+
+The answers here are written the way a student would write them (python-control, scipy); every
+mistake is a small change of a correct answer. The same checks run in the notebooks' test cells.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import pendlab
+from pendlab import PRESETS, Params
+from pendlab.grading import CheckFailed, checks_for
+from pendlab.grading import checks as helpers
+
+
+def _linear(p):
+    sys_ = pendlab.linearize(p)
+    return sys_.A, sys_.B, sys_.C
+
+
+def place_gain(p, poles):
+    A, B, _ = _linear(p)
+    return control.place(A, B, poles)
+
+
+def lqr_gain(p, Q, R):
+    A, B, _ = _linear(p)
+    return control.lqr(A, B, Q, R)[0]
+
+
+def observer_gain(p, poles):
+    A, _, C = _linear(p)
+    return control.place(A.T, C.T, poles).T
+
+
+def observability_matrix(p):
+    A, _, C = _linear(p)
+    return control.obsv(A, C)
+
+
+def observer_poles(controller_poles):
+    return [2.5 * min(controller_poles) - k for k in range(4)]
+
+
+def invpend(x, u, p):
+    return pendlab.dynamics(x, u, p)
+
+
+def simulate_open_loop(p, x0, t):
+    def rhs(_, x):
+        return invpend(x, 0.0, p)
+
+    return solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-8).y
+
+
+#: The assignments whose checks exist so far, in course order.
+WRITTEN = ("01-nonlinear-model", "02-state-feedback", "05-observer")
+
+CORRECT = {
+    "place_gain": place_gain,
+    "lqr_gain": lqr_gain,
+    "observer_gain": observer_gain,
+    "observability_matrix": observability_matrix,
+    "observer_poles": observer_poles,
+    "invpend": invpend,
+    "simulate_open_loop": simulate_open_loop,
+}
+
+
+def run(assignment, grade_id, hidden, **overrides):
+    namespace = {**CORRECT, **overrides}
+    checks_for(assignment)[grade_id].run(namespace, hidden=hidden)
+
+
+def fails(assignment, grade_id, hidden, match, **overrides):
+    with pytest.raises(CheckFailed, match=match):
+        run(assignment, grade_id, hidden, **overrides)
+
+
+def six_digits(function):
+    """The answer of `function` rounded to six significant digits, as if copied from a print."""
+
+    def rounded(*args):
+        value = np.asarray(function(*args), dtype=float)
+        return np.array([float(f"{v:.6g}") for v in value.ravel()]).reshape(value.shape)
+
+    return rounded
+
+
+# -- helpers ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "value", [[1, 2, 3, 4], np.arange(4.0), np.ones((1, 4)), np.ones((4, 1)), np.matrix(np.ones(4))]
+)
+def test_as_gain_accepts_every_reasonable_form(value):
+    assert helpers.as_gain(value).shape == (1, 4)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        (None, "forget a `return`"),
+        ("K", "string"),
+        ([1, 2, 3], r"shape \(3,\)"),
+        (np.ones((2, 2)), r"shape \(2, 2\)"),
+        ([1.0, np.nan, 0, 0], "NaN"),
+        ({"K": 1}, "cannot be read"),
+        (object(), "cannot be read"),
+    ],
+)
+def test_as_gain_explains_what_is_wrong(value, match):
+    with pytest.raises(CheckFailed, match=match):
+        helpers.as_gain(value)
+
+
+def test_as_observer_gain_reports_a_transposed_gain():
+    assert helpers.as_observer_gain(np.ones((4, 2))).shape == (4, 2)
+    with pytest.raises(CheckFailed, match=r"shape \(2, 4\); expected \(4, 2\) — did you transpose"):
+        helpers.as_observer_gain(np.ones((2, 4)))
+    with pytest.raises(CheckFailed, match=r"shape \(8,\); expected \(4, 2\)$|expected \(4, 2\)"):
+        helpers.as_observer_gain(np.ones(8))
+
+
+def test_as_trajectory_reports_time_by_state():
+    with pytest.raises(CheckFailed, match="did you transpose"):
+        helpers.as_trajectory(np.zeros((10, 4)), "X", 10)
+    assert helpers.as_trajectory(np.zeros((4, 10)), "X", 10).shape == (4, 10)
+
+
+def test_poles_match_ignores_order_and_rounding_but_not_a_wrong_pole():
+    poles = np.array([-1.0, -2.0, -3.0, -4.0])
+    assert helpers.poles_match(poles[::-1] * (1 + 1e-5), poles)
+    assert not helpers.poles_match([-1.0, -2.0, -3.0, -4.1], poles)
+    assert not helpers.poles_match([-1.0, -2.0, -3.0], poles)
+    assert not helpers.poles_match([-1.0, -2.0, -3.0, np.nan], poles)
+
+
+def test_poles_match_compares_repeated_poles_through_the_characteristic_polynomial():
+    repeated = [-4.0, -4.0, -6.0, -6.0]
+    # A relative perturbation of 1e-8 in the polynomial splits a double pole by ~1e-4·|p|.
+    split = np.roots(np.poly(repeated) * (1 + 1e-8 * np.array([0, 1, -1, 1, -1])))
+    assert helpers.poles_match(split, repeated)
+    assert not helpers.poles_match([-4.0, -4.0, -6.0, -6.5], repeated)
+
+
+def test_call_turns_every_failure_of_student_code_into_a_check_failure():
+    def unfinished(*_):
+        raise NotImplementedError()
+
+    def broken(*_):
+        return 1 / 0
+
+    answers = pendlab.grading.Answers({"a": unfinished, "b": broken, "c": 3}, ("a", "b", "c", "d"))
+    with pytest.raises(CheckFailed, match="not written yet"):
+        helpers.call(answers, "a")
+    with pytest.raises(CheckFailed, match="ZeroDivisionError"):
+        helpers.call(answers, "b")
+    with pytest.raises(CheckFailed, match="should be a function"):
+        helpers.call(answers, "c")
+    with pytest.raises(CheckFailed, match="does not define `d`"):
+        helpers.call(answers, "d")
+
+
+def test_unseen_parameters_are_none_of_the_presets_and_reproducible():
+    first = helpers.unseen_params(helpers.rng_for("x"), 5)
+    assert first == helpers.unseen_params(helpers.rng_for("x"), 5)
+    assert not set(first) & set(PRESETS.values())
+    assert all(isinstance(p, Params) for p in first)
+
+
+def test_converges_tells_a_stabilising_gain_from_a_falling_rod():
+    K = place_gain("A", [-1, -2, -3, -4])
+    assert helpers.converges("A", K, [0, 0, 0.2, 0])
+    assert not helpers.converges("A", -K, [0, 0, 0.2, 0])
+    assert not helpers.converges("A", K, [0, 0, 0.2, 0], u_max=0.05)
+
+
+def test_grading_imports_without_nbgrader():
+    code = (
+        "import sys; sys.modules['nbgrader'] = None\n"
+        "import importlib, pendlab.grading as g\n"
+        f"for assignment in {WRITTEN!r}:\n"
+        "    importlib.import_module(g.ASSIGNMENTS[assignment])\n"
+        "assert 'nbgrader' not in [m.split('.')[0] for m in sys.modules if sys.modules[m]]\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# -- every check: correct answers pass, visible and hidden -----------------------------------
+
+
+def _all_checks():
+    for assignment in WRITTEN:
+        for grade_id, graded in checks_for(assignment).items():
+            if set(graded.names) <= set(CORRECT):
+                yield assignment, grade_id
+
+
+@pytest.mark.parametrize(("assignment", "grade_id"), list(_all_checks()))
+@pytest.mark.parametrize("hidden", [False, True])
+def test_correct_answers_pass(assignment, grade_id, hidden):
+    run(assignment, grade_id, hidden)
+
+
+@pytest.mark.parametrize("name", ["place_gain", "lqr_gain", "observer_gain"])
+def test_gains_copied_with_six_significant_digits_pass(name):
+    assignment = "05-observer" if name == "observer_gain" else "02-state-feedback"
+    run(assignment, name, True, **{name: six_digits(CORRECT[name])})
+
+
+# -- exercise 1 ------------------------------------------------------------------------------
+
+
+def test_invpend_without_friction_is_caught_on_preset_b():
+    def no_friction(x, u, p):
+        return pendlab.dynamics(x, u, Params(M=p.M, m=p.m, l=p.l, g=p.g, b=0.0))
+
+    fails("01-nonlinear-model", "invpend", False, "check the terms with b", invpend=no_friction)
+
+
+def test_invpend_with_the_wrong_sign_of_the_force_fails():
+    def wrong_sign(x, u, p):
+        return pendlab.dynamics(x, -u, p)
+
+    fails(
+        "01-nonlinear-model", "invpend", False, r"invpend\(x, u, p\) is wrong", invpend=wrong_sign
+    )
+
+
+@pytest.mark.parametrize("bad", [None, "xdot", [0.0, 1.0], [np.nan] * 4])
+def test_invpend_returning_nonsense_fails_cleanly(bad):
+    fails("01-nonlinear-model", "invpend", False, "invpend", invpend=lambda x, u, p: bad)
+
+
+def test_invpend_hard_coded_for_preset_a_fails_the_hidden_cases():
+    def preset_a(x, u, p):
+        return pendlab.dynamics(x, u, "A")
+
+    fails("01-nonlinear-model", "invpend", False, "preset B", invpend=preset_a)
+
+
+def test_coarse_integration_fails_the_energy_check():
+    def coarse(p, x0, t):
+        return solve_ivp(lambda _, x: invpend(x, 0.0, p), (t[0], t[-1]), x0, t_eval=t).y
+
+    fails("01-nonlinear-model", "simulate_open_loop", False, "energy", simulate_open_loop=coarse)
+
+
+def test_linear_model_instead_of_the_nonlinear_one_fails():
+    def linear(p, x0, t):
+        A, _, _ = _linear(p)
+        return solve_ivp(lambda _, x: A @ x, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8).y
+
+    fails(
+        "01-nonlinear-model",
+        "simulate_open_loop",
+        False,
+        "falls at the wrong time|departs",
+        simulate_open_loop=linear,
+    )
+
+
+def test_transposed_trajectory_fails_with_a_hint():
+    def transposed(p, x0, t):
+        return simulate_open_loop(p, x0, t).T
+
+    fails(
+        "01-nonlinear-model",
+        "simulate_open_loop",
+        False,
+        "transpose",
+        simulate_open_loop=transposed,
+    )
+
+
+# -- exercise 2 ------------------------------------------------------------------------------
+
+
+def test_wrong_sign_of_k_is_named():
+    fails(
+        "02-state-feedback",
+        "place_gain",
+        False,
+        r"u = \+Kx; this course uses u = −Kx",
+        place_gain=lambda p, poles: -place_gain(p, poles),
+    )
+    fails(
+        "02-state-feedback",
+        "lqr_gain",
+        False,
+        r"u = \+Kx",
+        lqr_gain=lambda p, Q, R: -lqr_gain(p, Q, R),
+    )
+
+
+def test_a_gain_that_leaves_the_open_loop_poles_is_named():
+    fails(
+        "02-state-feedback",
+        "place_gain",
+        False,
+        "poles of the open loop",
+        place_gain=lambda p, poles: np.zeros((1, 4)),
+    )
+
+
+def test_other_poles_than_requested_fail_without_revealing_them():
+    def other(p, poles):
+        return place_gain(p, [-1, -2, -3, -5])
+
+    with pytest.raises(CheckFailed, match="not the requested ones") as info:
+        run("02-state-feedback", "place_gain", False, place_gain=other)
+    assert "-4" not in str(info.value)
+    assert "−4" not in str(info.value)
+
+
+def test_numbers_hard_coded_for_preset_a_pass_the_self_check_but_not_the_hidden_one():
+    K_a = place_gain("A", [-1, -2, -3, -4])
+    K_lqr = lqr_gain("A", np.eye(4), 1.0)
+    run("02-state-feedback", "place_gain", False, place_gain=lambda p, poles: K_a)
+    fails("02-state-feedback", "place_gain", True, "preset A", place_gain=lambda p, poles: K_a)
+    run("02-state-feedback", "lqr_gain", False, lqr_gain=lambda p, Q, R: K_lqr)
+    fails(
+        "02-state-feedback",
+        "lqr_gain",
+        True,
+        "preset A|Q = I, R = 1",
+        lqr_gain=lambda p, Q, R: K_lqr,
+    )
+
+
+def test_gain_of_preset_a_on_other_parameters_is_named():
+    fails(
+        "02-state-feedback",
+        "place_gain",
+        True,
+        "right for preset A but not for preset B",
+        place_gain=lambda p, poles: place_gain("A", poles),
+    )
+
+
+def test_ignoring_q_and_r_fails_the_hidden_weights():
+    def fixed_weights(p, Q, R):
+        return lqr_gain(p, np.eye(4), 1.0)
+
+    run("02-state-feedback", "lqr_gain", False, lqr_gain=fixed_weights)
+    fails("02-state-feedback", "lqr_gain", True, "Q = I, R = 1", lqr_gain=fixed_weights)
+
+
+def test_swapped_weights_fail():
+    def swapped(p, Q, R):
+        return lqr_gain(p, np.eye(4) * 10.0, 1.0)
+
+    fails("02-state-feedback", "lqr_gain", False, "not the LQR gain", lqr_gain=swapped)
+
+
+# -- exercise 5 ------------------------------------------------------------------------------
+
+
+def test_transposed_l_is_named():
+    fails(
+        "05-observer",
+        "observer_gain",
+        False,
+        r"L .* has shape \(2, 4\); expected \(4, 2\) — did you transpose",
+        observer_gain=lambda p, poles: observer_gain(p, poles).T,
+    )
+
+
+def test_open_loop_observer_and_wrong_sign_are_named():
+    fails(
+        "05-observer",
+        "observer_gain",
+        False,
+        "poles of the open loop",
+        observer_gain=lambda p, poles: np.zeros((4, 2)),
+    )
+    fails(
+        "05-observer",
+        "observer_gain",
+        False,
+        "A \\+ LC",
+        observer_gain=lambda p, poles: -observer_gain(p, poles),
+    )
+
+
+def test_observer_poles_must_beat_the_fastest_controller_pole():
+    fails(
+        "05-observer",
+        "observer_poles",
+        False,
+        "not faster",
+        observer_poles=lambda poles: [-3.5, -5, -6, -7],
+    )
+    fails(
+        "05-observer", "observer_poles", False, "not stable", observer_poles=lambda poles: [1] * 4
+    )
+    run("05-observer", "observer_poles", False, observer_poles=lambda _: [-5, -6, -7, -8])
+    fails(
+        "05-observer",
+        "observer_poles",
+        True,
+        "not faster",
+        observer_poles=lambda _: [-5, -6, -7, -8],
+    )
+    fails("05-observer", "observer_poles", False, "4", observer_poles=lambda poles: [-10])
+
+
+def test_observability_matrix_transposed_is_named():
+    fails(
+        "05-observer",
+        "observability_matrix",
+        False,
+        "transpose",
+        observability_matrix=lambda p: observability_matrix(p).T,
+    )

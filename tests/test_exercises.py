@@ -1,0 +1,112 @@
+"""The exercise notebooks: registry and cells agree, solutions run fast, blank releases fail softly.
+
+The release notebooks' equality with a fresh ``nbgrader generate_assignment`` is tested with real
+nbgrader in ``test_nbgrader_roundtrip.py``.
+"""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from nbgrader_helpers import (
+    EXERCISES,
+    SOLUTIONS,
+    autograded_tests,
+    cell_errors,
+    execute,
+    nbgrader_cells,
+    notebook_path,
+    read,
+)
+
+from pendlab.grading import ASSIGNMENTS, checks_for
+
+#: The assignments whose notebooks exist, in course order.
+WRITTEN = [assignment for assignment in ASSIGNMENTS if (SOLUTIONS / assignment).is_dir()]
+TEST_CELL = re.compile(
+    r"^from pendlab\.grading import run_check\n\n"
+    r'run_check\("(?P<a>[^"]+)", "(?P<g>[^"]+)", globals\(\)\)\n'
+    r"### BEGIN HIDDEN TESTS\n"
+    r'run_check\("(?P=a)", "(?P=g)", globals\(\), hidden=True\)\n'
+    r"### END HIDDEN TESTS$"
+)
+
+
+def test_every_notebook_directory_is_an_assignment():
+    for directory in (SOLUTIONS, EXERCISES):
+        found = {path.name for path in directory.iterdir() if path.is_dir()}
+        assert found <= set(ASSIGNMENTS)
+        assert found == set(WRITTEN)
+
+
+@pytest.mark.parametrize("assignment", WRITTEN)
+def test_autograded_cells_and_registry_agree(assignment):
+    nb = read(notebook_path(SOLUTIONS, assignment))
+    registered = {gid: check.points for gid, check in checks_for(assignment).items()}
+    assert autograded_tests(nb) == registered
+    for cell in nbgrader_cells(nb, grade=True, solution=False):
+        match = TEST_CELL.match(cell.source)
+        assert match, f"test cell {cell.metadata.nbgrader['grade_id']} has an unexpected body"
+        assert match["a"] == assignment
+        assert match["g"] == cell.metadata.nbgrader["grade_id"]
+
+
+@pytest.mark.parametrize("assignment", WRITTEN)
+def test_sources_are_well_formed(assignment):
+    nb = read(notebook_path(SOLUTIONS, assignment))
+    ids = [cell.metadata.nbgrader["grade_id"] for cell in nb.cells if "nbgrader" in cell.metadata]
+    assert len(ids) == len(set(ids)) == len(nb.cells), "every cell has its own grade_id"
+    assert all(not cell.get("outputs") for cell in nb.cells if cell.cell_type == "code")
+    for cell in nbgrader_cells(nb, solution=True):
+        if cell.cell_type == "code":
+            assert "### BEGIN SOLUTION" in cell.source
+    assert nbgrader_cells(nb, grade=True, solution=False), "at least one autograded cell"
+
+
+@pytest.mark.parametrize("assignment", WRITTEN)
+def test_releases_hide_solutions_and_hidden_tests(assignment):
+    release = read(notebook_path(EXERCISES, assignment))
+    text = "\n".join(cell.source for cell in release.cells)
+    for marker in ("BEGIN SOLUTION", "END SOLUTION", "hidden=True", "HIDDEN TESTS"):
+        assert marker not in text
+    assert autograded_tests(release) == autograded_tests(read(notebook_path(SOLUTIONS, assignment)))
+    assert all(not cell.get("outputs") for cell in release.cells if cell.cell_type == "code")
+
+
+@pytest.mark.parametrize("assignment", WRITTEN)
+def test_solution_runs_top_to_bottom_within_30_s_and_passes_every_check(assignment):
+    nb = read(notebook_path(SOLUTIONS, assignment))
+    nb, seconds = execute(nb, SOLUTIONS / assignment)
+    assert seconds < 30, f"{assignment} took {seconds:.1f} s"
+    for cell in nbgrader_cells(nb, grade=True, solution=False):
+        printed = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
+        # The source cell runs the visible and the hidden check: each prints a tick.
+        assert printed.count("✓") == 2, cell.source
+
+
+def _role(cell) -> str:
+    meta = cell.metadata.get("nbgrader", {})
+    if meta.get("solution"):
+        return "answer"
+    if meta.get("grade"):
+        return "test"
+    return "set-up"
+
+
+@pytest.mark.parametrize("assignment", WRITTEN)
+def test_blank_release_fails_only_in_answers_and_self_checks(assignment):
+    nb = read(notebook_path(EXERCISES, assignment))
+    nb, _ = execute(nb, EXERCISES / assignment, allow_errors=True)
+    errors = cell_errors(nb)
+    tests_failed = 0
+    for cell, ename, evalue in errors:
+        role = _role(cell)
+        assert role != "set-up", f"a set-up cell failed: {ename}: {evalue}\n{cell.source}"
+        if role == "answer":
+            assert ename == "NotImplementedError", (ename, evalue)
+        else:
+            tests_failed += 1
+            assert ename == "CheckFailed", (ename, evalue)
+            assert "not written yet" in evalue or "does not define" in evalue, evalue
+    assert tests_failed == len(nbgrader_cells(nb, grade=True, solution=False))
