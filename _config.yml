@@ -46,6 +46,8 @@ sphinx:
     - sphinx_exercise
     - sphinx.ext.autodoc
     - sphinx.ext.napoleon
+  local_extensions:
+    pendlab_autodoc: book/_ext
   config:
     nb_execution_show_tb: true
     nb_execution_raise_on_error: true
@@ -60,3 +62,9 @@ sphinx:
     autodoc_typehints: none
     napoleon_google_docstring: false
     napoleon_numpy_docstring: true
+    # numpydoc's free-text types ("array_like, shape (4,)") stay text rather than cross-references.
+    napoleon_use_param: false
+    napoleon_use_rtype: false
+    # No intersphinx offline: the third-party classes the docstrings name cannot be resolved.
+    nitpick_ignore_regex:
+      - [py:class, "(numpy|np|sympy|sp|control|scipy|matplotlib)\\..*"]

@@ -11,3 +11,6 @@ parts:
       - file: system
       - file: equations
       - file: linearisation
+  - caption: Appendices
+    chapters:
+      - file: appendices/api

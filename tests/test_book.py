@@ -41,8 +41,10 @@ def test_every_page_is_in_the_table_of_contents():
 @pytest.fixture(scope="module")
 def built_book() -> Path:
     jupyter_book = Path(sys.executable).parent / "jupyter-book"
+    # make book's command, plus --all: Sphinx keeps the warnings of pages it does not re-read, so
+    # an incremental build after a failed one would pass. The execution cache is still used.
     result = subprocess.run(
-        [str(jupyter_book), *BUILD_ARGS],
+        [str(jupyter_book), *BUILD_ARGS, "--all"],
         cwd=ROOT,
         capture_output=True,
         text=True,
