@@ -6,9 +6,7 @@ python-control designs L by duality (``control.place`` on (Aᵀ, Cᵀ)) or as a 
 (``control.lqe``); this module wraps those two calls in the course's shapes and provides the
 observer objects :func:`pendlab.simulate.simulate` runs.
 
-The observer protocol
----------------------
-:func:`~pendlab.simulate.simulate` accepts any object with
+**The observer protocol.** :func:`~pendlab.simulate.simulate` accepts any object with
 
 - ``derivative(t, xhat, u, y) -> dxhat/dt`` (shape (4,)) for a continuous-time loop, and
 - for a sampled loop with sample time Ts, either ``discretize(Ts)`` returning a discrete
