@@ -11,6 +11,8 @@ parts:
       - file: system
       - file: equations
       - file: linearisation
+      - file: simulation
+      - file: feedback
   - caption: Appendices
     chapters:
       - file: appendices/api
