@@ -138,5 +138,11 @@ def test_page_internal_links_resolve(pages_in_browser, page):
     assert not dangling, f"internal links to nothing: {dangling}"
 
 
+@pytest.mark.slow
+def test_book_has_animations_that_play_without_a_kernel(pages_in_browser):
+    animated = [page for page, report in pages_in_browser.items() if report["animations"]]
+    assert animated, "no page of the book embeds an animation"
+
+
 def test_the_book_folder_has_the_offline_mathjax():
     assert (BOOK / "_static" / "mathjax" / "tex-chtml-full.js").is_file()
