@@ -562,7 +562,7 @@ def simulate(
 
     Examples
     --------
-    >>> import control, pendlab
+    >>> import control, numpy as np, pendlab
     >>> from pendlab.simulate import simulate
     >>> sys = pendlab.linearize("A")
     >>> K, _, _ = control.lqr(sys.A, sys.B, np.eye(4), 1)
@@ -976,6 +976,10 @@ def region_of_attraction(
     of the upright equilibrium x* = 0. The angle is not wrapped: a rod that swings over and
     comes up at φ = 2π is not back at x* for the law u = −K x. All starts are integrated at
     once (:func:`simulate_many`: RK4, step `dt`).
+
+    A closed loop with a slow mode needs a `t_final` long enough for it: LQR with Q = I, R = 1
+    on presets B and C has a cart mode near −0.1 1/s, so after 10 s hardly any start is within
+    the ball yet.
 
     Parameters
     ----------
