@@ -378,6 +378,7 @@ class _Engine:
         self.steps = 0
         self.first_step = None
         self.failure: str | None = None
+        self.next_eval = 0
 
     def run(self, rhs, t0, t1, z0, last: bool):
         """Integrate rhs over [t0, t1]; return (times, states (n, k), z(t1)) with the segment's
@@ -389,13 +390,19 @@ class _Engine:
             ts.append(t0)
             zs.append(z0)
         else:
-            lo = np.searchsorted(te, t0 - 1e-12 * max(1.0, abs(t0)), side="left")
-            hi = np.searchsorted(te, t1, side="right" if last else "left")
+            # Each output time belongs to exactly one segment: those before t1 (up to t1 in
+            # the last) that no earlier segment took; the ones at t0 are z0 itself.
+            eps = 1e-12 * max(1.0, abs(t1))
+            lo = self.next_eval
+            hi = te.size if last else int(np.searchsorted(te, t1 - eps, side="left"))
+            hi = max(hi, lo)
+            self.next_eval = hi
             pending = te[lo:hi]
-            if pending.size and pending[0] <= t0 + 1e-12 * max(1.0, abs(t0)):
-                ts.append(pending[0])
+            at_start = int(np.searchsorted(pending, t0 + eps, side="right"))
+            for t_out in pending[:at_start]:
+                ts.append(float(t_out))
                 zs.append(z0)
-                pending = pending[1:]
+            pending = pending[at_start:]
         kwargs = {}
         if self.first_step is not None:
             kwargs["first_step"] = min(self.first_step, t1 - t0)
@@ -601,6 +608,7 @@ def simulate(
             raise ValueError("t_eval must be a non-empty, strictly increasing array of times")
         if t_eval[0] < 0 or t_eval[-1] > t_final * (1 + 1e-12):
             raise ValueError(f"t_eval must lie within [0, t_final] = [0, {t_final}]")
+        t_eval[-1] = min(t_eval[-1], t_final)
     obs = None
     if observer is not None:
         obs = as_observer(observer, p)

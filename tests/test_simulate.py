@@ -454,3 +454,13 @@ def test_pendlab_simulate_is_the_module():
     assert isinstance(pendlab.simulate, types.ModuleType)
     assert pendlab.simulate.simulate is simulate
     assert pendlab.Simulation is Simulation
+
+
+def test_t_eval_on_sample_and_noise_instants_gives_each_time_once():
+    # 0.3 is not exactly 3 × 0.1 in floating point: no time may be recorded twice or lost.
+    t_eval = np.round(np.arange(0.0, 2.0 + 1e-9, 0.1), 10)
+    K = GAINS["A"]["lqr"]
+    for kwargs in ({"sample_time": 0.1}, {"sensor_noise": 0.01, "noise_period": 0.1, "seed": 1}):
+        sim = simulate("A", X0, 2.0, K=K, t_eval=t_eval, **kwargs)
+        np.testing.assert_array_equal(sim.t, t_eval)
+        assert sim.x.shape == (4, t_eval.size)
