@@ -13,6 +13,7 @@ parts:
       - file: linearisation
       - file: simulation
       - file: feedback
+      - file: saturation
   - caption: Appendices
     chapters:
       - file: appendices/api
