@@ -29,7 +29,7 @@ from scipy import integrate
 
 from . import model
 from .feedback import as_gain, check_u_max
-from .observer import as_observer
+from .observer import LuenbergerObserver, as_observer
 from .params import Params, as_params
 
 __all__ = [
@@ -324,6 +324,48 @@ def _rhs_observed(p, obs, law, u_max, n_a, n_s):
             u = min(max(u, -u_max), u_max)
         y = _C @ x + n_s
         return np.concatenate([model.dynamics(x, u, p), obs.derivative(t, xhat, u_obs, y)])
+
+    return rhs
+
+
+def _rhs_luenberger(c, obs, law, u_max, n_a, n_s):
+    """ż for z = (x, x̂) with a :class:`LuenbergerObserver`, in plain floats."""
+    q0, q1, a1, a2, a3, b0, b1, b2, b3 = c
+    kind, gain = law
+    k0, k1, k2, k3 = (float(value) for value in gain) if kind == "gain" else (0.0,) * 4
+    controller = gain if kind == "callable" else None
+    (f00, f01, f02, f03), (f10, f11, f12, f13), (f20, f21, f22, f23), (f30, f31, f32, f33) = (
+        obs._F.tolist()
+    )
+    g0, g1, g2, g3 = obs._b.tolist()
+    (l00, l01), (l10, l11), (l20, l21), (l30, l31) = obs.L.tolist()
+    s0, s1 = (float(value) for value in n_s)
+    lim = math.inf if u_max is None else u_max
+    sin, cos = math.sin, math.cos
+
+    def rhs(t, z):
+        r, v, phi, w, h0, h1, h2, h3 = z.tolist()
+        if controller is None:
+            u_cmd = -(k0 * h0 + k1 * h1 + k2 * h2 + k3 * h3)
+        else:
+            u_cmd = _call_controller(controller, t, z[4:])
+        u_obs = min(max(u_cmd, -lim), lim)
+        u = min(max(u_cmd + n_a, -lim), lim)
+        y0 = r + s0
+        y1 = phi + s1
+        s = sin(phi)
+        co = cos(phi)
+        q = q0 - q1 * co * co
+        return [
+            v,
+            (a1 * s * w * w - a2 * s * co - a3 * v + 4.0 * u) / q,
+            w,
+            b0 / q * (-b1 * s * co * w * w + b2 * s + b3 * co * v - co * u),
+            f00 * h0 + f01 * h1 + f02 * h2 + f03 * h3 + g0 * u_obs + l00 * y0 + l01 * y1,
+            f10 * h0 + f11 * h1 + f12 * h2 + f13 * h3 + g1 * u_obs + l10 * y0 + l11 * y1,
+            f20 * h0 + f21 * h1 + f22 * h2 + f23 * h3 + g2 * u_obs + l20 * y0 + l21 * y1,
+            f30 * h0 + f31 * h1 + f32 * h2 + f33 * h3 + g3 * u_obs + l30 * y0 + l31 * y1,
+        ]
 
     return rhs
 
@@ -670,7 +712,9 @@ class _Run:
             last = j == len(bounds) - 2
             if noise_flags[j]:
                 self.draw_noise()
-            if self.obs is not None:
+            if isinstance(self.obs, LuenbergerObserver):
+                rhs = _rhs_luenberger(self.c, self.obs, self.law, self.u_max, self.n_a, self.n_s)
+            elif self.obs is not None:
                 rhs = _rhs_observed(self.p, self.obs, self.law, self.u_max, self.n_a, self.n_s)
             elif kind == "gain":
                 rhs = _rhs_gain(self.c, gain, self.u_max, self.n_a)

@@ -232,3 +232,24 @@ def test_bad_observers_are_rejected():
         simulate("A", X0, 1.0, observer="kalman")
     with pytest.raises(ValueError, match="xhat0 must have 4 entries"):
         simulate("A", X0, 1.0, observer=np.ones((4, 2)), xhat0=[0, 0])
+
+
+def test_a_duck_typed_observer_gives_the_same_run_as_the_luenberger_class():
+    sys, K, L = design("B")
+    obs = LuenbergerObserver(sys.A, sys.B, sys.C, L)
+
+    class Wrapped:
+        def derivative(self, t, xhat, u, y):
+            return obs.derivative(t, xhat, u, y)
+
+    kwargs = {"u_max": 20.0, "sensor_noise": 0.01, "actuator_noise": 0.5, "seed": 2}
+    t = np.linspace(0.0, 2.0, 21)
+    fast = simulate("B", X0, 2.0, K=K, observer=obs, t_eval=t, **kwargs)
+    duck = simulate("B", X0, 2.0, K=K, observer=Wrapped(), t_eval=t, **kwargs)
+    law = simulate(
+        "B", X0, 2.0, controller=lambda t, x: -(K @ x).item(), observer=L, t_eval=t, **kwargs
+    )
+    np.testing.assert_allclose(duck.x, fast.x, atol=1e-7)
+    np.testing.assert_allclose(duck.xhat, fast.xhat, atol=1e-7)
+    np.testing.assert_allclose(law.xhat, fast.xhat, atol=1e-7)
+    np.testing.assert_allclose(duck.u, fast.u, atol=1e-6)
