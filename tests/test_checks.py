@@ -16,8 +16,9 @@ from scipy.integrate import solve_ivp
 
 import pendlab
 from pendlab import PRESETS, Params
-from pendlab.grading import CheckFailed, checks_for
+from pendlab.grading import ASSIGNMENTS, CheckFailed, checks_for
 from pendlab.grading import checks as helpers
+from pendlab.simulate import simulate
 
 
 def _linear(p):
@@ -60,8 +61,58 @@ def simulate_open_loop(p, x0, t):
     return solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-8).y
 
 
+def simulate_feedback(p, K, x0, t):
+    K = np.asarray(K).reshape(1, 4)
+
+    def closed_loop(_, x):
+        return pendlab.dynamics(x, -(K @ x).item(), p)
+
+    return solve_ivp(closed_loop, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-8).y
+
+
+def catching_gain(p):
+    return place_gain(p, [-1, -2, -3, -4])
+
+
+def simulate_saturated(p, K, x0, u_max, t):
+    run = simulate(p, x0, t[-1], K=K, u_max=u_max, t_eval=t, rtol=1e-8, atol=1e-10)
+    return run.x, run.u
+
+
+def largest_angle(p, K, u_max):
+    t = np.linspace(0.0, 15.0, 301)
+    low, high = 0.0, np.pi / 2
+    while high - low > 1e-3:
+        middle = (low + high) / 2
+        X, _ = simulate_saturated(p, K, [0.0, 0.0, middle, 0.0], u_max, t)
+        caught = np.all(np.abs(X[2]) < np.pi / 2) and np.all(np.abs(X[1:, -1]) < [0.05, 0.01, 0.05])
+        low, high = (middle, high) if caught else (low, middle)
+    return (low + high) / 2
+
+
+def output_feedback_gains(p):
+    return place_gain(p, [-1, -2, -3, -4]), observer_gain(p, [-5, -6, -7, -8])
+
+
+def simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
+    run = simulate(
+        p,
+        x0,
+        t[-1],
+        K=K,
+        observer=L,
+        sensor_noise=sensor_noise,
+        actuator_noise=actuator_noise,
+        seed=seed,
+        t_eval=t,
+        rtol=1e-8,
+        atol=1e-10,
+    )
+    return run.x, run.xhat, run.u
+
+
 #: The assignments whose checks exist so far, in course order.
-WRITTEN = ("01-nonlinear-model", "02-state-feedback", "05-observer")
+WRITTEN = tuple(ASSIGNMENTS)
 
 CORRECT = {
     "place_gain": place_gain,
@@ -71,6 +122,12 @@ CORRECT = {
     "observer_poles": observer_poles,
     "invpend": invpend,
     "simulate_open_loop": simulate_open_loop,
+    "simulate_feedback": simulate_feedback,
+    "catching_gain": catching_gain,
+    "simulate_saturated": simulate_saturated,
+    "largest_angle": largest_angle,
+    "output_feedback_gains": output_feedback_gains,
+    "simulate_output_feedback": simulate_output_feedback,
 }
 
 
@@ -420,4 +477,176 @@ def test_observability_matrix_transposed_is_named():
         False,
         "transpose",
         observability_matrix=lambda p: observability_matrix(p).T,
+    )
+
+
+# -- exercise 3 ------------------------------------------------------------------------------
+
+
+def test_closed_loop_with_u_plus_kx_is_named():
+    def plus(p, K, x0, t):
+        return simulate_feedback(p, -np.asarray(K), x0, t)
+
+    fails(
+        "03-feedback-on-nonlinear", "simulate_feedback", False, "u = −K x", simulate_feedback=plus
+    )
+
+
+def test_linearised_closed_loop_instead_of_the_nonlinear_one_is_named():
+    def linear(p, K, x0, t):
+        A, B, _ = _linear(p)
+        closed = A - B @ np.asarray(K).reshape(1, 4)
+        return solve_ivp(lambda _, x: closed @ x, (t[0], t[-1]), x0, t_eval=t, rtol=1e-9).y
+
+    fails(
+        "03-feedback-on-nonlinear",
+        "simulate_feedback",
+        False,
+        "linearised closed loop",
+        simulate_feedback=linear,
+    )
+
+
+def test_slow_poles_stabilise_the_linear_but_not_the_nonlinear_model():
+    fails(
+        "03-feedback-on-nonlinear",
+        "catching_gain",
+        False,
+        r"stabilises the linear model but not the nonlinear model of preset A from φ0 = 0.2 rad",
+        catching_gain=lambda p: place_gain(p, [-0.5, -0.6, -0.7, -0.8]),
+    )
+
+
+def test_lqr_with_unit_weights_does_not_catch_the_heavy_rod_from_half_a_radian():
+    def lqr_unit(p):
+        return lqr_gain(p, np.eye(4), 1.0)
+
+    run("03-feedback-on-nonlinear", "catching_gain", False, catching_gain=lqr_unit)
+    fails("03-feedback-on-nonlinear", "catching_gain", True, "preset C", catching_gain=lqr_unit)
+
+
+def test_wrong_sign_gains_are_named_on_the_nonlinear_model():
+    fails(
+        "03-feedback-on-nonlinear",
+        "gains_on_nonlinear",
+        False,
+        "does not stabilise the linearised model of preset A — −K would",
+        place_gain=lambda p, poles: -place_gain(p, poles),
+    )
+
+
+# -- exercise 4 ------------------------------------------------------------------------------
+
+
+def test_unsaturated_loop_is_caught():
+    def unsaturated(p, K, x0, u_max, t):
+        return simulate_saturated(p, K, x0, 1e6, t)
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "exceeds u_max",
+        simulate_saturated=unsaturated,
+    )
+
+
+def test_a_force_that_is_not_the_applied_one_is_caught():
+    def commanded(p, K, x0, u_max, t):
+        X, _ = simulate_saturated(p, K, x0, u_max, t)
+        return X, np.clip(-(np.asarray(K) @ X)[0], -u_max, u_max) * 0.5
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "not the saturated",
+        simulate_saturated=commanded,
+    )
+
+
+def test_largest_angle_without_saturation_is_too_large():
+    def ignoring_u_max(p, K, u_max):
+        return largest_angle(p, K, 1e6)
+
+    fails("04-saturation", "largest_angle", False, "does not catch", largest_angle=ignoring_u_max)
+
+
+def test_a_coarse_bisection_is_not_enough():
+    fails(
+        "04-saturation", "largest_angle", False, "larger than yours", largest_angle=lambda *_: 0.05
+    )
+
+
+def test_largest_angle_hard_coded_for_the_self_check_fails_the_hidden_cases():
+    value = largest_angle(PRESETS["A"], lqr_gain("A", np.eye(4), 1.0), 2.0)
+    run("04-saturation", "largest_angle", False, largest_angle=lambda *_: value)
+    fails(
+        "04-saturation",
+        "largest_angle",
+        True,
+        "than yours|does not catch",
+        largest_angle=lambda *_: value,
+    )
+
+
+# -- exercise 6 ------------------------------------------------------------------------------
+
+
+def test_an_observer_slower_than_the_controller_is_named():
+    def slow_observer(p):
+        return place_gain(p, [-1, -2, -3, -4]), observer_gain(p, [-0.5, -0.6, -0.7, -0.8])
+
+    fails(
+        "06-output-feedback",
+        "output_feedback_gains",
+        False,
+        "observer is slower",
+        output_feedback_gains=slow_observer,
+    )
+
+
+def test_a_transposed_observer_gain_is_named_in_the_design():
+    def transposed(p):
+        K, L = output_feedback_gains(p)
+        return K, L.T
+
+    fails(
+        "06-output-feedback",
+        "output_feedback_gains",
+        False,
+        "did you transpose",
+        output_feedback_gains=transposed,
+    )
+
+
+def test_a_run_that_ignores_the_seed_or_the_noise_differs_from_the_reference():
+    def other_seed(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
+        return simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed + 1)
+
+    def no_noise(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
+        return simulate_output_feedback(p, K, L, x0, t, None, None, seed)
+
+    for wrong in (other_seed, no_noise):
+        fails(
+            "06-output-feedback",
+            "simulate_output_feedback",
+            False,
+            "differs from the reference run",
+            simulate_output_feedback=wrong,
+        )
+
+
+def test_full_state_feedback_instead_of_the_estimate_differs():
+    def full_state(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
+        _, Xhat, _ = simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed)
+        run = simulate(p, x0, t[-1], K=K, actuator_noise=actuator_noise, seed=seed, t_eval=t)
+        return run.x, Xhat, run.u
+
+    fails(
+        "06-output-feedback",
+        "simulate_output_feedback",
+        False,
+        "X differs",
+        simulate_output_feedback=full_state,
     )

@@ -265,14 +265,16 @@ def converges(
     u_max: float | None = None,
     t_final: float = 15.0,
 ) -> bool:
-    """Whether u = −K x (saturated at `u_max`) brings the nonlinear model from x0 to rest upright.
+    """Whether u = −K x (saturated at `u_max`) catches the rod of the nonlinear model from x0.
 
-    "At rest upright" at `t_final`: |r| < 0.05 m, |v| < 0.05 m/s, |φ| < 0.01 rad, |ω| < 0.05
-    rad/s, and the rod never fell on the way.
+    Caught: the rod never falls (|φ| < π/2 all along, the cart within 100 m) and at `t_final`
+    it is upright and at rest, |φ| < 0.01 rad, |ω| < 0.05 rad/s, with the cart's speed
+    |v| < 0.05 m/s. The cart's position is not required back at 0: with strong friction an LQR
+    loop can bring it back on a time scale of tens of seconds.
     """
     t = np.array([0.0, t_final])
     x, _, fell = reference_run(p, x0, t, K=K, u_max=u_max)
     if fell:
         return False
     final = np.abs(x[:, -1])
-    return bool(np.all(final < np.array([0.05, 0.05, 0.01, 0.05])))
+    return bool(np.all(final[1:] < np.array([0.05, 0.01, 0.05])))
