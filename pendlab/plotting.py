@@ -234,7 +234,7 @@ def animate(
     dpi : float, default 72
     figsize : tuple of float, default (6, 3)
     u_scale : float, optional
-        Force drawn as an arrow of length l [N]; default the largest |u| of the run.
+        Force drawn as an arrow of length l [N]; default the largest ``|u|`` of the run.
 
     Returns
     -------
@@ -294,7 +294,7 @@ def plot_region_of_attraction(
     ax=None,
     title: str | None = None,
 ):
-    """Map which starts (φ0, ω0) the feedback catches, from :func:`region_of_attraction`.
+    """Map which starts (φ0, ω0) the feedback catches: a region of attraction.
 
     Parameters
     ----------

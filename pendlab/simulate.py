@@ -55,7 +55,7 @@ _C = model.OUTPUT_MATRIX
 class ControllerError(RuntimeError):
     """An exception raised inside a user's controller, with the simulated time it happened at.
 
-    The original exception is chained as ``__cause__``; :attr:`t` holds the time [s].
+    The original exception is chained as ``__cause__``; the attribute ``t`` holds the time [s].
     """
 
     def __init__(self, message: str, t: float):
@@ -67,28 +67,28 @@ class ControllerError(RuntimeError):
 class Simulation:
     """The record of one simulation, as Simulink's Scope and "To Workspace" blocks keep it.
 
-    Attributes
-    ----------
-    t : ndarray, shape (T,)
+    Its fields (all arrays are numpy arrays, time along the last axis):
+
+    ``t``, shape (T,)
         Times [s], increasing, from 0 to t_final (or to the time of divergence).
-    x : ndarray, shape (4, T)
+    ``x``, shape (4, T)
         The state (r, v, φ, ω) of the nonlinear plant at each time.
-    u : ndarray, shape (T,)
+    ``u``, shape (T,)
         The force actually applied to the cart [N], after actuator noise and saturation.
         Piecewise constant with a sample time or noise: u[i] is the value held from t[i] on.
-    y : ndarray, shape (2, T)
+    ``y``, shape (2, T)
         The measured outputs (r, φ) = C x, with sensor noise when there is any.
-    xhat : ndarray, shape (4, T), or None
+    ``xhat``, shape (4, T), or None
         The observer's estimate x̂, or None without an observer.
-    status : {"ok", "diverged"}
-        "diverged" if the run stopped early (see `message`).
-    message : str
+    ``status``
+        ``"ok"``, or ``"diverged"`` if the run stopped early (see `message`).
+    ``message``
         What happened, in words.
-    params : Params
-        The plant's parameters.
-    u_max : float or None
-        The saturation limit used [N].
-    sample_time : float or None
+    ``params``
+        The plant's :class:`~pendlab.params.Params`.
+    ``u_max``
+        The saturation limit used [N], or None.
+    ``sample_time``
         The controller's sample time [s], or None for a continuous-time loop.
     """
 
@@ -119,24 +119,22 @@ class Simulation:
 class SimulationBatch:
     """The record of a batch of N simulations from :func:`simulate_many`.
 
-    Arrays follow python-control's layout for several traces: state × trace × time.
+    Arrays follow python-control's layout for several traces: state × trace × time. Its fields:
 
-    Attributes
-    ----------
-    t : ndarray, shape (T,)
+    ``t``, shape (T,)
         The common output times [s].
-    x : ndarray, shape (4, N, T)
+    ``x``, shape (4, N, T)
         States; after a trace diverges its entries are NaN.
-    u : ndarray, shape (N, T)
+    ``u``, shape (N, T)
         The applied forces [N] (NaN after divergence).
-    status : ndarray of str, shape (N,)
-        "ok" or "diverged" per trace.
-    t_diverged : ndarray, shape (N,)
+    ``status``, shape (N,)
+        ``"ok"`` or ``"diverged"`` per trace.
+    ``t_diverged``, shape (N,)
         The time each trace left the bounded region [s]; NaN for those that did not.
-    x_final : ndarray, shape (4, N)
+    ``x_final``, shape (4, N)
         Each trace's last state (at t_final, or where it diverged).
-    params : Params
-    u_max : float or None
+    ``params``, ``u_max``, ``message``
+        The parameters, the saturation limit [N] or None, and a summary in words.
     """
 
     t: NDArray[np.float64]
@@ -554,7 +552,7 @@ def simulate(
         number. Give `K` or `controller`, not both. An exception inside it is raised again as
         :class:`ControllerError` naming the time.
     u_max : float, optional
-        Saturation: the applied force is clipped to |u| ≤ u_max [N]. The Saturation block sits
+        Saturation: the applied force is clipped to ``|u| ≤ u_max`` [N]. The Saturation block sits
         between the controller (plus actuator noise) and the plant, so the force that reaches the
         cart, ``Simulation.u``, never exceeds u_max.
     observer : array_like of shape (4, 2), or observer object, optional
@@ -585,8 +583,8 @@ def simulate(
         How long each noise sample is held [s] (the Noise Generator's sample time); default the
         sample time, or 0.01 s in continuous time.
     r_max, v_max, omega_max : float, default 100.0
-        The bounded region [m, m/s, rad/s]: when |r|, |v| or |ω| leaves it, or the state is not
-        finite, the run stops with ``status="diverged"``.
+        The bounded region [m, m/s, rad/s]: when ``|r|``, ``|v|`` or ``|ω|`` leaves it, or the
+        state is not finite, the run stops with ``status="diverged"``.
     max_steps : int, default 200000
         The most solver steps before giving up with ``status="diverged"``; a guarantee that a
         run never hangs.
@@ -976,7 +974,7 @@ def simulate_many(
         A vectorised law ``controller(t, X) -> u`` taking X of shape (4, n) and returning n
         forces (n varies: diverged columns are dropped). Give `K` or `controller`, not both.
     u_max : float, optional
-        Saturation |u| ≤ u_max [N].
+        Saturation ``|u| ≤ u_max`` [N].
     dt : float, default 0.01
         The Runge–Kutta step [s] (rounded down so that it divides t_final).
     record_every : int, default 1
@@ -1044,7 +1042,7 @@ def region_of_attraction(
     omega0 : array_like, shape (m,)
         Initial angular velocities [rad/s].
     u_max : float, optional
-        Saturation |u| ≤ u_max [N].
+        Saturation ``|u| ≤ u_max`` [N].
     t_final : float, default 10.0
         How long each start is simulated [s].
     tol : float, default 0.05
