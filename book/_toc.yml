@@ -14,6 +14,7 @@ parts:
       - file: simulation
       - file: feedback
       - file: saturation
+      - file: observers
   - caption: Appendices
     chapters:
       - file: appendices/api
