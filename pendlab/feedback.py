@@ -45,6 +45,11 @@ def as_gain(K: ArrayLike, n_states: int = 4) -> NDArray[np.float64]:
     """
     if K is None or isinstance(K, str | bytes):
         raise TypeError(f"K must be a numeric array of {n_states} gains, got {type(K).__name__}")
+    if isinstance(K, tuple) and len(K) == 3 and all(isinstance(part, np.ndarray) for part in K):
+        raise TypeError(
+            "K looks like the whole result (K, S, E) of control.lqr; pass its first element: "
+            "K, S, E = control.lqr(A, B, Q, R)"
+        )
     try:
         arr = np.asarray(K)  # a numpy.matrix becomes a plain ndarray here
         if np.iscomplexobj(arr):
@@ -52,7 +57,8 @@ def as_gain(K: ArrayLike, n_states: int = 4) -> NDArray[np.float64]:
         arr = np.array(arr, dtype=float)
     except (TypeError, ValueError) as err:
         raise TypeError(
-            f"K must be a numeric array of {n_states} gains; could not convert {K!r}: {err}"
+            f"K must be a numeric array of {n_states} gains; could not convert a "
+            f"{type(K).__name__}: {err}"
         ) from None
     if arr.shape not in ((n_states,), (1, n_states), (n_states, 1)):
         raise ValueError(

@@ -81,6 +81,12 @@ def test_as_gain_rejects_non_numbers_with_a_type_error(K):
         as_gain(K)
 
 
+def test_as_gain_names_the_lqr_tuple_mistake():
+    sys = pendlab.linearize("A")
+    with pytest.raises(TypeError, match=r"whole result \(K, S, E\) of control.lqr"):
+        as_gain(control.lqr(sys.A, sys.B, np.eye(4), 1))
+
+
 def test_as_gain_rejects_complex_gains():
     with pytest.raises(TypeError, match="numeric"):
         as_gain(np.array([1, 2, 3, 4]) + 1j)
