@@ -15,6 +15,7 @@ parts:
       - file: feedback
       - file: saturation
       - file: observers
+      - file: sampling
   - caption: Appendices
     chapters:
       - file: appendices/api
