@@ -564,7 +564,9 @@ def simulate(
         It is driven by the measured y = C x + sensor noise and by the force the controller
         commands after saturation, sat(u_cmd): the computer cannot know the actuator noise.
     sensor_noise : float or array_like of shape (2,), optional
-        Standard deviations of Gaussian noise on the measured (r, φ) [m, rad].
+        Standard deviations of Gaussian noise on the measured (r, φ) [m, rad]. It reaches the
+        observer and ``Simulation.y``; without an observer the state feedback uses the true
+        state, as the lecture's Gain block does.
     actuator_noise : float, optional
         Standard deviation of Gaussian noise added to the commanded force [N].
     sample_time : float, optional
