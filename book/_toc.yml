@@ -16,6 +16,14 @@ parts:
       - file: saturation
       - file: observers
       - file: sampling
+      - file: exercises/index
+        sections:
+          - file: exercises/01-nonlinear-model
+          - file: exercises/02-state-feedback
+          - file: exercises/03-feedback-on-nonlinear
+          - file: exercises/04-saturation
+          - file: exercises/05-observer
+          - file: exercises/06-output-feedback
   - caption: Appendices
     chapters:
       - file: appendices/api
