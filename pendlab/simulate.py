@@ -476,8 +476,13 @@ class _Engine:
                     "solver steps"
                 )
                 break
-        if solver.step_size is not None and solver.step_size > 0:
-            self.first_step = solver.step_size
+        # The next segment starts with the step the solver would have taken next (the
+        # Runge–Kutta solvers keep it as h_abs); the last step taken was cut at t1.
+        proposed = getattr(solver, "h_abs", None)
+        if not (isinstance(proposed, float) and math.isfinite(proposed) and proposed > 0):
+            proposed = solver.step_size
+        if proposed is not None and proposed > 0:
+            self.first_step = proposed
         return ts, zs, solver.y
 
 
