@@ -24,6 +24,9 @@ parts:
           - file: exercises/04-saturation
           - file: exercises/05-observer
           - file: exercises/06-output-feedback
+      - file: instructors
   - caption: Appendices
     chapters:
+      - file: appendices/matlab
       - file: appendices/api
+      - file: appendices/references
