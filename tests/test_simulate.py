@@ -464,3 +464,27 @@ def test_t_eval_on_sample_and_noise_instants_gives_each_time_once():
         sim = simulate("A", X0, 2.0, K=K, t_eval=t_eval, **kwargs)
         np.testing.assert_array_equal(sim.t, t_eval)
         assert sim.x.shape == (4, t_eval.size)
+
+
+def test_region_of_attraction_agrees_on_the_hard_preset_c():
+    K = GAINS["C"]["place"]
+    phi0 = np.array([-1.0, 0.3, 0.9])
+    omega0 = np.array([-1.0, 0.5])
+    roa = region_of_attraction("C", K, phi0, omega0, t_final=10.0)
+    assert roa.any()
+    assert not roa.all()
+    for i, phi in enumerate(phi0):
+        for j, omega in enumerate(omega0):
+            sim = simulate("C", [0.0, 0.0, phi, omega], 10.0, K=K)
+            caught = sim.status == "ok" and np.linalg.norm(sim.x[:, -1]) <= 0.05
+            assert roa[i, j] == caught, (phi, omega, sim.message)
+
+
+def test_sensor_noise_draws_do_not_depend_on_actuator_noise():
+    K = GAINS["B"]["lqr"]
+    t = np.linspace(0.0, 1.0, 11)
+    only = simulate("B", X0, 1.0, K=K, sensor_noise=0.01, seed=4, t_eval=t)
+    both = simulate("B", X0, 1.0, K=K, sensor_noise=0.01, actuator_noise=0.3, seed=4, t_eval=t)
+    n_only = only.y - model.OUTPUT_MATRIX @ only.x
+    n_both = both.y - model.OUTPUT_MATRIX @ both.x
+    np.testing.assert_allclose(n_only, n_both, atol=1e-12)
