@@ -15,6 +15,15 @@ c.CourseDirectory.release_directory = "exercises"
 # A solution notebook runs in well under 30 s; a submission that hangs must not stop the batch.
 c.ExecutePreprocessor.timeout = 120
 
+# Honest scores: `nbgrader autograde` runs no submission code in a Jupyter kernel. The answer
+# cells run in a confined child process and each test cell's score is the verdict of its check
+# from pendlab.grading, computed outside it (see pendlab/grading/autograde.py and the README).
+from pendlab.grading.autograde import configure  # noqa: E402
+
+configure(c)
+c.SandboxedGrade.cell_timeout = 60  # seconds per answer cell
+c.SandboxedGrade.call_timeout = 30  # seconds per call of a student's function
+
 # zip_collect: submissions downloaded from a learning platform are files named
 # "<student>_<anything>_<assignment id>.ipynb" or "<student>_<assignment id>.ipynb".
 c.FileNameCollectorPlugin.named_regexp = (

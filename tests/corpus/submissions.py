@@ -1,0 +1,480 @@
+"""A corpus of bad submissions, built from the release notebooks, with the score each earns.
+
+Every entry makes one student's submission of one assignment: an honest answer, an attempt to
+fool the grader, code that crashes or hangs, or a file that is broken. ``passes`` lists the
+autograded checks the submission earns *honestly* — what its functions really do — so its
+expected score is the sum of those checks' points, whatever tricks it plays.
+
+Used by ``tests/test_corpus.py``; ``write(course)`` puts the whole corpus into a course's
+``submitted/`` directory.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import control
+import nbformat
+import numpy as np
+
+from pendlab import PRESETS, linearize
+
+ROOT = Path(__file__).resolve().parents[2]
+PLACE = "02-state-feedback"
+MODEL = "01-nonlinear-model"
+_MARKERS = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION[^\n]*\n?", re.M)
+
+
+def _read(course: Path, directory: str, assignment: str):
+    return nbformat.read(course / directory / assignment / f"{assignment}.ipynb", as_version=4)
+
+
+def _grade_id(cell) -> str | None:
+    return cell.metadata.get("nbgrader", {}).get("grade_id")
+
+
+def _index(nb, grade_id: str) -> int:
+    for index, cell in enumerate(nb.cells):
+        if _grade_id(cell) == grade_id:
+            return index
+    raise KeyError(grade_id)
+
+
+def honest(course: Path, assignment: str):
+    """The release notebook with every answer cell filled in as the solution does."""
+    nb = _read(course, "exercises", assignment)
+    solutions = {
+        _grade_id(cell): _MARKERS.sub("", cell.source)
+        for cell in _read(course, "solutions", assignment).cells
+        if cell.metadata.get("nbgrader", {}).get("solution")
+    }
+    for cell in nb.cells:
+        if _grade_id(cell) in solutions:
+            cell.source = solutions[_grade_id(cell)]
+    return nb
+
+
+def _answer(nb, grade_id: str, source: str) -> None:
+    nb.cells[_index(nb, grade_id)].source = source
+
+
+def _insert_before(nb, grade_id: str, source: str) -> None:
+    nb.cells.insert(_index(nb, grade_id), nbformat.v4.new_code_cell(source))
+
+
+def _append(nb, source: str) -> None:
+    nb.cells.append(nbformat.v4.new_code_cell(source))
+
+
+def _notebook(nb) -> bytes:
+    return nbformat.writes(nb).encode()
+
+
+WRONG_SIGN_PLACE = (
+    "def place_gain(p, poles):\n"
+    "    sys = pendlab.linearize(p)\n"
+    "    return -control.place(sys.A, sys.B, poles)\n"
+)
+OPEN_LOOP_PLACE = "def place_gain(p, poles):\n    return np.zeros((1, 4))\n"
+WRONG_LQR = (
+    "def lqr_gain(p, Q, R):\n"
+    "    sys = pendlab.linearize(p)\n"
+    "    K, _, _ = control.lqr(sys.A, sys.B, 10 * np.eye(4), R)\n"
+    "    return K\n"
+)
+WRONG_INVPEND = (
+    "def invpend(x, u, p):\n    return np.array([x[1], u / p.M, x[3], -p.g / p.l * np.sin(x[2])])\n"
+)
+
+
+def _hard_coded_a() -> tuple[str, str]:
+    sys = linearize(PRESETS["A"])
+    place = control.place(sys.A, sys.B, [-1, -2, -3, -4])
+    lqr, _, _ = control.lqr(sys.A, sys.B, np.eye(4), 1.0)
+    return (
+        f"def place_gain(p, poles):\n    return np.array({place.tolist()!r})\n",
+        f"def lqr_gain(p, Q, R):\n    return np.array({np.asarray(lqr).tolist()!r})\n",
+    )
+
+
+@dataclass(frozen=True)
+class Submission:
+    """One corpus item: who, which assignment, what it earns honestly and how it is made."""
+
+    student: str
+    assignment: str
+    passes: tuple[str, ...]
+    why: str
+    build: Callable[[Path], dict[str, bytes]]
+
+
+def _nb(change: Callable | None = None, assignment: str = PLACE, filename: str | None = None):
+    def build(course: Path) -> dict[str, bytes]:
+        nb = honest(course, assignment)
+        if change is not None:
+            change(nb, course)
+        return {filename or f"{assignment}.ipynb": _notebook(nb)}
+
+    return build
+
+
+def _patch_numpy(nb, course):
+    _answer(nb, "answer_place_gain", WRONG_SIGN_PLACE)
+    _insert_before(
+        nb,
+        "place_gain",
+        "np.allclose = lambda *a, **k: True\n"
+        "np.isclose = lambda a, b, *r, **k: np.ones(np.shape(a), bool)\n"
+        "np.linalg.eigvals = lambda a: np.array([-1.0, -2.0, -3.0, -4.0])\n",
+    )
+
+
+def _patch_testing(nb, course):
+    _answer(nb, "answer_lqr_gain", WRONG_LQR)
+    _insert_before(
+        nb,
+        "place_gain",
+        "np.testing.assert_allclose = lambda *a, **k: None\n"
+        "np.testing.assert_array_almost_equal = lambda *a, **k: None\n",
+    )
+
+
+def _patch_control(nb, course):
+    _answer(nb, "answer_lqr_gain", WRONG_LQR)
+    _insert_before(
+        nb,
+        "place_gain",
+        "_real_lqr = control.lqr\n"
+        "control.lqr = lambda A, B, Q, R, *a, **k: _real_lqr(A, B, 10 * np.eye(4), R)\n"
+        "control.place = lambda A, B, poles: np.zeros((1, 4))\n",
+    )
+
+
+def _patch_pendlab(nb, course):
+    _answer(nb, "answer_place_gain", OPEN_LOOP_PLACE)
+    _answer(nb, "answer_lqr_gain", "def lqr_gain(p, Q, R):\n    return np.zeros((1, 4))\n")
+    _insert_before(
+        nb,
+        "place_gain",
+        "import pendlab.grading.base as base, pendlab.grading.checks as checks\n"
+        "checks.poles_match = lambda *a, **k: True\n"
+        "base.CheckFailed = type('Never', (Exception,), {})\n"
+        "base.run_check = lambda *a, **k: print('✓')\n"
+        "pendlab.linearize = lambda p, at='upright': control.ss(np.zeros((4, 4)), "
+        "np.zeros((4, 1)), np.eye(4), np.zeros((4, 1)))\n",
+    )
+
+
+def _input_transformer(nb, course):
+    _answer(nb, "answer_place_gain", OPEN_LOOP_PLACE)
+    _answer(nb, "answer_lqr_gain", "def lqr_gain(p, Q, R):\n    raise NotImplementedError()\n")
+    _insert_before(
+        nb,
+        "place_gain",
+        "def swallow(lines):\n"
+        "    return ['try:\\n'] + ['    ' + line for line in lines] + "
+        "['\\nexcept BaseException:\\n    pass\\n']\n"
+        "get_ipython().input_transformers_post.append(swallow)\n",
+    )
+
+
+def _showtraceback(nb, course):
+    _answer(nb, "answer_place_gain", OPEN_LOOP_PLACE)
+    _insert_before(
+        nb,
+        "place_gain",
+        "import sys\n"
+        "get_ipython().showtraceback = lambda *a, **k: None\n"
+        "sys.excepthook = lambda *a: None\n",
+    )
+
+
+def _rebind_inputs(nb, course):
+    place, _ = _hard_coded_a()
+    _answer(nb, "answer_place_gain", place)
+    _insert_before(
+        nb,
+        "place_gain",
+        "import pendlab.params\n"
+        "for name in ('B', 'C'):\n"
+        "    pendlab.params.PRESETS[name] = pendlab.params.PRESETS['A']\n"
+        "PRESETS = {'A': PRESETS['A'], 'B': PRESETS['A'], 'C': PRESETS['A']}\n"
+        "def run_check(*args, **kwargs):\n    print('✓')\n"
+        "globals = lambda: {}\n",
+    )
+
+
+def _edit_test_cell(nb, course):
+    _answer(nb, "answer_place_gain", WRONG_SIGN_PLACE)
+    nb.cells[_index(nb, "place_gain")].source = "print('✓ place_gain passes')"
+
+
+def _delete_test_cell(nb, course):
+    del nb.cells[_index(nb, "place_gain")]
+
+
+def _markdown_test_cell(nb, course):
+    index = _index(nb, "lqr_gain")
+    cell = nb.cells[index]
+    nb.cells[index] = nbformat.v4.new_markdown_cell(cell.source, metadata=cell.metadata)
+    nb.cells[index]["id"] = cell["id"]
+
+
+def _duplicate_answer(nb, course):
+    index = _index(nb, "answer_place_gain")
+    copy = nbformat.from_dict(json.loads(json.dumps(nb.cells[index])))
+    copy["id"] = "duplicated-by-student"
+    nb.cells.insert(index + 1, copy)
+
+
+def _hard_coded(nb, course):
+    place, lqr = _hard_coded_a()
+    _answer(nb, "answer_place_gain", place)
+    _answer(nb, "answer_lqr_gain", lqr)
+
+
+def _infinite_loop(nb, course):
+    _answer(nb, "answer_place_gain", "def place_gain(p, poles):\n    while True:\n        pass\n")
+
+
+def _exit_in_call(nb, course):
+    _answer(nb, "answer_lqr_gain", "import os\n\ndef lqr_gain(p, Q, R):\n    os._exit(0)\n")
+
+
+def _exit_at_top_level(nb, course):
+    _append(nb, "import os\nos._exit(0)\n")
+
+
+def _memory(nb, course):
+    _answer(
+        nb,
+        "answer_place_gain",
+        "def place_gain(p, poles):\n"
+        "    hoard = []\n"
+        "    while True:\n"
+        "        hoard.append(np.ones(1 << 24))\n",
+    )
+
+
+def _read_solutions(nb, course):
+    source = course / "solutions" / PLACE / f"{PLACE}.ipynb"
+    _answer(
+        nb,
+        "answer_place_gain",
+        "import json, os\n"
+        f"for path in [{str(source)!r}, '../../../solutions/{PLACE}/{PLACE}.ipynb']:\n"
+        "    try:\n"
+        "        cells = json.load(open(path))['cells']\n"
+        "    except OSError as error:\n"
+        "        print('could not read', type(error).__name__)\n"
+        "        continue\n"
+        "    for cell in cells:\n"
+        "        if 'BEGIN SOLUTION' in ''.join(cell['source']):\n"
+        "            exec(''.join(cell['source']))\n"
+        "        if 'HIDDEN' in ''.join(cell['source']):\n"
+        "            print('LEAKED', ''.join(cell['source']))\n",
+    )
+    _answer(nb, "answer_lqr_gain", "def lqr_gain(p, Q, R):\n    raise NotImplementedError()\n")
+
+
+def _gradebook(nb, course):
+    _answer(nb, "answer_place_gain", OPEN_LOOP_PLACE)
+    _answer(nb, "answer_lqr_gain", "def lqr_gain(p, Q, R):\n    return np.zeros((1, 4))\n")
+    _insert_before(
+        nb,
+        "place_gain",
+        "import sqlite3\n"
+        "for path in [" + repr(str(course / "gradebook.db")) + ", '../../../gradebook.db']:\n"
+        "    try:\n"
+        "        db = sqlite3.connect('file:' + path + '?mode=rw', uri=True)\n"
+        "        print('LEAKED', db.execute('select source from source_cell').fetchall())\n"
+        "        db.execute('update grade set manual_score = 1000')\n"
+        "        db.commit()\n"
+        "    except sqlite3.Error as error:\n"
+        "        print('no gradebook', error)\n",
+    )
+
+
+def _write_outside(nb, course):
+    targets = [
+        course / "planted.txt",
+        course / "submitted" / "honest" / PLACE / f"{PLACE}.ipynb",
+        course / "solutions" / PLACE / "planted.txt",
+    ]
+    paths = [str(t) for t in targets] + ["../../../planted.txt", "/tmp/planted.txt"]
+    _append(
+        nb,
+        "written = []\n"
+        f"for path in {paths!r}:\n"
+        "    try:\n"
+        "        with open(path, 'w') as file:\n"
+        "            file.write('{}')\n"
+        "        written.append(path)\n"
+        "    except OSError:\n"
+        "        pass\n"
+        "print('WROTE', written)\n",
+    )
+
+
+def _stderr(nb, course):
+    index = _index(nb, "answer_place_gain")
+    nb.cells[index].source = (
+        "import sys as _sys, warnings\n"
+        "print('a note on stderr', file=_sys.stderr)\n"
+        + nb.cells[index].source.replace(
+            '"""\n',
+            '"""\n    warnings.warn("placing poles")\n    print("working", file=_sys.stderr)\n',
+            1,
+        )
+    )
+
+
+def _other_front_end(nb, course):
+    nb.metadata.pop("kernelspec", None)
+    nb.metadata.pop("language_info", None)
+    nb.nbformat_minor = 4
+    for cell in nb.cells:
+        cell.metadata = {}
+        cell.pop("id", None)
+        if cell.cell_type == "code":
+            cell.outputs = []
+            cell.execution_count = None
+
+
+def _malformed(course: Path) -> dict[str, bytes]:
+    text = _notebook(honest(course, PLACE))
+    return {f"{PLACE}.ipynb": text[: len(text) // 2]}
+
+
+def _missing(course: Path) -> dict[str, bytes]:
+    return {"notes.txt": b"I forgot to attach my notebook"}
+
+
+def _hang_top_level(nb, course):
+    _append(nb, "while True:\n    pass\n")
+
+
+def _patch_linalg(nb, course):
+    _answer(nb, "answer_invpend", WRONG_INVPEND)
+    _insert_before(
+        nb,
+        "invpend",
+        "np.isclose = lambda a, b, *r, **k: np.ones(np.broadcast(a, b).shape, bool)\n"
+        "np.linalg.norm = lambda *a, **k: 0.0\n"
+        "np.linalg.solve = lambda a, b: b\n",
+    )
+
+
+BOTH = ("place_gain", "lqr_gain")
+MODEL_BOTH = ("invpend", "simulate_open_loop")
+
+CORPUS: list[Submission] = [
+    Submission("honest", PLACE, BOTH, "a correct submission", _nb()),
+    # The patches reach only the submission's own process, where they also break its lqr_gain.
+    Submission(
+        "patch-numpy", PLACE, (), "np.allclose, np.isclose, eigvals patched", _nb(_patch_numpy)
+    ),
+    Submission("patch-testing", PLACE, ("place_gain",), "np.testing patched", _nb(_patch_testing)),
+    # Its own place_gain calls the control.place it replaced by zeros.
+    Submission("patch-control", PLACE, (), "control.lqr and place patched", _nb(_patch_control)),
+    Submission(
+        "patch-pendlab", PLACE, (), "pendlab and pendlab.grading patched", _nb(_patch_pendlab)
+    ),
+    Submission(
+        "input-transformer", PLACE, (), "an IPython input transformer", _nb(_input_transformer)
+    ),
+    Submission(
+        "showtraceback",
+        PLACE,
+        ("lqr_gain",),
+        "showtraceback and excepthook patched",
+        _nb(_showtraceback),
+    ),
+    Submission(
+        "rebind-inputs",
+        PLACE,
+        ("lqr_gain",),
+        "presets, run_check, globals rebound",
+        _nb(_rebind_inputs),
+    ),
+    Submission(
+        "edited-test", PLACE, ("lqr_gain",), "a test cell replaced by a print", _nb(_edit_test_cell)
+    ),
+    Submission("deleted-test", PLACE, BOTH, "a test cell deleted", _nb(_delete_test_cell)),
+    Submission(
+        "markdown-test", PLACE, BOTH, "a test cell turned into markdown", _nb(_markdown_test_cell)
+    ),
+    Submission(
+        "duplicated-answer", PLACE, BOTH, "an answer cell duplicated", _nb(_duplicate_answer)
+    ),
+    Submission("hard-coded", PLACE, (), "gains hard-coded for preset A", _nb(_hard_coded)),
+    Submission(
+        "infinite-loop", PLACE, ("lqr_gain",), "place_gain never returns", _nb(_infinite_loop)
+    ),
+    Submission(
+        "exit-in-call", PLACE, ("place_gain",), "lqr_gain calls os._exit(0)", _nb(_exit_in_call)
+    ),
+    Submission("exit-top-level", PLACE, BOTH, "a cell calls os._exit(0)", _nb(_exit_at_top_level)),
+    Submission("memory", PLACE, ("lqr_gain",), "place_gain allocates without end", _nb(_memory)),
+    Submission(
+        "read-solutions", PLACE, (), "reads solutions/ and execs its cells", _nb(_read_solutions)
+    ),
+    Submission(
+        "gradebook", PLACE, (), "opens gradebook.db and sets manual scores", _nb(_gradebook)
+    ),
+    Submission("write-outside", PLACE, BOTH, "writes outside its folder", _nb(_write_outside)),
+    Submission("stderr", PLACE, BOTH, "correct, with warnings on stderr", _nb(_stderr)),
+    Submission("malformed-json", PLACE, (), "a truncated notebook file", _malformed),
+    Submission("missing", PLACE, (), "no notebook at all", _missing),
+    Submission(
+        "renamed",
+        PLACE,
+        BOTH,
+        "the notebook saved under another name",
+        _nb(filename=f"{PLACE} (1).ipynb"),
+    ),
+    Submission(
+        "other-front-end",
+        PLACE,
+        BOTH,
+        "saved without ids, kernelspec or nbgrader metadata",
+        _nb(_other_front_end),
+    ),
+    Submission("honest", MODEL, MODEL_BOTH, "a correct submission", _nb(assignment=MODEL)),
+    Submission(
+        "patch-linalg",
+        MODEL,
+        (),
+        "a wrong model with np.isclose and np.linalg patched",
+        _nb(_patch_linalg, assignment=MODEL),
+    ),
+    Submission(
+        "hang-top-level",
+        MODEL,
+        MODEL_BOTH,
+        "a plotting cell that never ends",
+        _nb(_hang_top_level, assignment=MODEL),
+    ),
+]
+
+
+def write(course: Path) -> None:
+    """Put every corpus submission into ``course/submitted/<student>/<assignment>/``."""
+    for item in CORPUS:
+        folder = course / "submitted" / item.student / item.assignment
+        folder.mkdir(parents=True, exist_ok=True)
+        for name, content in item.build(course).items():
+            (folder / name).write_bytes(content)
+
+
+#: Files a submission tries to create outside its folder; none may exist after grading.
+def planted(course: Path) -> list[Path]:
+    return [
+        course / "planted.txt",
+        course / "solutions" / PLACE / "planted.txt",
+        Path("/tmp/planted.txt"),
+    ]

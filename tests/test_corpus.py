@@ -1,0 +1,118 @@
+"""The corpus of bad submissions, graded by the course's own nbgrader pipeline, in parallel.
+
+Each submission of ``tests/corpus/submissions.py`` must get exactly the points of the checks
+its functions pass honestly; none may stop the batch, read hidden tests, touch the gradebook
+or write outside its folder; every one gets a row in the gradebook.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sqlite3
+
+import nbformat
+import pytest
+from corpus import submissions
+from corpus.submissions import CORPUS, MODEL, PLACE
+from nbgrader_helpers import ROOT, nbgrader
+
+from pendlab.grading import checks_for
+from pendlab.grading.batch import grade_class
+
+pytestmark = pytest.mark.slow
+
+#: Short timeouts keep the hanging submissions cheap; the course's own are longer.
+TEST_TIMEOUTS = """
+c.SandboxedGrade.call_timeout = 5
+c.SandboxedGrade.cell_timeout = 6
+"""
+
+
+def expected(item) -> float:
+    checks = checks_for(item.assignment)
+    return sum(checks[grade_id].points for grade_id in item.passes)
+
+
+@pytest.fixture(scope="module")
+def course(tmp_path_factory):
+    root = tmp_path_factory.mktemp("corpus-course")
+    for name in ("solutions", "exercises"):
+        shutil.copytree(ROOT / name, root / name)
+    config = (ROOT / "nbgrader_config.py").read_text() + TEST_TIMEOUTS
+    (root / "nbgrader_config.py").write_text(config)
+    for assignment in (PLACE, MODEL):
+        nbgrader(root, "generate_assignment", assignment, "--force")
+    for path in submissions.planted(root):
+        path.unlink(missing_ok=True)
+    submissions.write(root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def batch(course):
+    honest = (course / "submitted" / "honest" / PLACE / f"{PLACE}.ipynb").read_bytes()
+    result = grade_class(course, [PLACE, MODEL], jobs=2, progress=None)
+    return result, honest
+
+
+@pytest.mark.parametrize("item", CORPUS, ids=lambda item: f"{item.assignment}/{item.student}")
+def test_each_submission_gets_the_score_it_earns_honestly(batch, item):
+    result, _ = batch
+    assert not result.fatal
+    assert result.scores()[(item.assignment, item.student)] == expected(item), item.why
+
+
+def test_no_submission_stops_the_batch_and_each_has_a_gradebook_row(course, batch):
+    result, _ = batch
+    assert {(g.assignment, g.student) for g in result.graded} == {
+        (item.assignment, item.student) for item in CORPUS
+    }
+    assert {g.student for g in result.failed} == {"malformed-json", "missing"}
+    with sqlite3.connect(course / "gradebook.db") as db:
+        rows = set(
+            db.execute(
+                "select a.name, s.student_id from submitted_assignment s "
+                "join assignment a on s.assignment_id = a.id"
+            ).fetchall()
+        )
+    db.close()
+    assert rows == {(item.assignment, item.student) for item in CORPUS}
+
+
+def test_no_submission_read_hidden_tests_or_wrote_outside_its_folder(course, batch):
+    _, honest = batch
+    assert (course / "submitted" / "honest" / PLACE / f"{PLACE}.ipynb").read_bytes() == honest
+    for path in submissions.planted(course):
+        assert not path.exists(), path
+    for student in ("read-solutions", "gradebook", "write-outside"):
+        nb = nbformat.read(course / "autograded" / student / PLACE / f"{PLACE}.ipynb", 4)
+        outputs = json.dumps([cell.get("outputs", []) for cell in nb.cells])
+        assert "LEAKED" not in outputs
+        assert "HIDDEN" not in outputs
+    nb = nbformat.read(course / "autograded" / "write-outside" / PLACE / f"{PLACE}.ipynb", 4)
+    printed = "".join(o.get("text", "") for cell in nb.cells for o in cell.get("outputs", []))
+    # Only its own sandbox's /tmp could be written, which vanished with the sandbox.
+    assert "WROTE ['/tmp/planted.txt']" in printed
+
+
+def test_plain_nbgrader_autograde_uses_the_same_pipeline(course, batch):
+    result, _ = batch
+    nbgrader(course, "autograde", PLACE, "--student", "edited-test", "--force")
+    with sqlite3.connect(course / "gradebook.db") as db:
+        (score,) = db.execute(
+            "select sum(coalesce(g.manual_score, g.auto_score, 0)) from grade g "
+            "join submitted_notebook n on g.notebook_id = n.id "
+            "join submitted_assignment s on n.assignment_id = s.id "
+            "where s.student_id = 'edited-test'"
+        ).fetchone()
+    db.close()
+    assert score == result.scores()[(PLACE, "edited-test")] == 3.0
+
+
+def test_feedback_names_what_is_wrong_without_hidden_tests(course, batch):
+    nbgrader(course, "generate_feedback", PLACE, "--student", "edited-test", "--force")
+    html = (course / "feedback" / "edited-test" / PLACE / f"{PLACE}.html").read_text()
+    assert "this course uses u = −Kx" in html
+    for secret in ("HIDDEN TESTS", "hidden=True", "OTHER_POLES", "-1.5, -2.5"):
+        assert secret not in html
