@@ -11,12 +11,14 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book lint bench clean help
+.PHONY: test book lint bench clean help grade release
 
 help:
 	@echo "make test    lint and run the test suite"
 	@echo "make book    build the HTML book into _build/html"
 	@echo "make bench   run the benchmarks in bench/"
+	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
+	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 
 $(STAMP): pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
@@ -37,6 +39,15 @@ book: $(STAMP)
 
 bench: $(STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
+
+# The exercises: exercises/ is generated from solutions/; grading goes through one script.
+release: $(STAMP)
+	@for id in $(notdir $(wildcard solutions/0*)); do \
+		nbgrader generate_assignment --force $$id || exit 1; done
+
+grade: $(STAMP)
+	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=<folder or zip> [ASSIGNMENTS=...]"; exit 2; }
+	scripts/grade-class.sh $(SUBMISSIONS) $(if $(ASSIGNMENTS),-- $(ASSIGNMENTS))
 
 clean:
 	rm -rf _build

@@ -111,9 +111,6 @@ def simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed)
     return run.x, run.xhat, run.u
 
 
-#: The assignments whose checks exist so far, in course order.
-WRITTEN = tuple(ASSIGNMENTS)
-
 CORRECT = {
     "place_gain": place_gain,
     "lqr_gain": lqr_gain,
@@ -244,8 +241,8 @@ def test_grading_imports_without_nbgrader():
     code = (
         "import sys; sys.modules['nbgrader'] = None\n"
         "import importlib, pendlab.grading as g\n"
-        f"for assignment in {WRITTEN!r}:\n"
-        "    importlib.import_module(g.ASSIGNMENTS[assignment])\n"
+        "for module in g.ASSIGNMENTS.values():\n"
+        "    importlib.import_module(module)\n"
         "assert 'nbgrader' not in [m.split('.')[0] for m in sys.modules if sys.modules[m]]\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
@@ -255,10 +252,15 @@ def test_grading_imports_without_nbgrader():
 
 
 def _all_checks():
-    for assignment in WRITTEN:
+    for assignment in ASSIGNMENTS:
         for grade_id, graded in checks_for(assignment).items():
             if set(graded.names) <= set(CORRECT):
                 yield assignment, grade_id
+
+
+def test_every_registered_check_is_exercised_here():
+    registered = {(a, g) for a in ASSIGNMENTS for g in checks_for(a)}
+    assert set(_all_checks()) == registered
 
 
 @pytest.mark.parametrize(("assignment", "grade_id"), list(_all_checks()))

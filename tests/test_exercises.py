@@ -22,8 +22,7 @@ from nbgrader_helpers import (
 
 from pendlab.grading import ASSIGNMENTS, checks_for
 
-#: The assignments whose notebooks exist, in course order.
-WRITTEN = [assignment for assignment in ASSIGNMENTS if (SOLUTIONS / assignment).is_dir()]
+WRITTEN = list(ASSIGNMENTS)
 TEST_CELL = re.compile(
     r"^from pendlab\.grading import run_check\n\n"
     r'run_check\("(?P<a>[^"]+)", "(?P<g>[^"]+)", globals\(\)\)\n'
@@ -36,8 +35,7 @@ TEST_CELL = re.compile(
 def test_every_notebook_directory_is_an_assignment():
     for directory in (SOLUTIONS, EXERCISES):
         found = {path.name for path in directory.iterdir() if path.is_dir()}
-        assert found <= set(ASSIGNMENTS)
-        assert found == set(WRITTEN)
+        assert found == set(ASSIGNMENTS)
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)

@@ -1,0 +1,98 @@
+#!/usr/bin/env bash
+# Grade a class: from submissions to scores, feedback HTML and a grades CSV, with nbgrader.
+#
+#   scripts/grade-class.sh SOURCE... [-- ASSIGNMENT...]
+#
+# Each SOURCE is either
+#   - a folder laid out as nbgrader's submitted/ is: <student>/<assignment>/<assignment>.ipynb, or
+#   - a zip downloaded from a learning platform, holding files named
+#     <student>_<anything>_<assignment>.ipynb (see FileNameCollectorPlugin in nbgrader_config.py).
+# The ASSIGNMENTs (default: all six) are autograded, feedback is written to feedback/ and every
+# score to grades.csv. Run from anywhere; it works in the course directory (this repository).
+set -euo pipefail
+
+cd "$(dirname "$0")/.."
+# nbgrader starts alembic and the kernel from PATH, so the environment's bin comes first.
+if [ -d .venv/bin ]; then
+    export PATH="$PWD/.venv/bin:$PATH"
+fi
+ALL=(01-nonlinear-model 02-state-feedback 03-feedback-on-nonlinear 04-saturation 05-observer
+    06-output-feedback)
+# The one autograding step (it takes an assignment id or a glob); the rest stays as it is.
+AUTOGRADE=(nbgrader autograde --force)
+
+sources=()
+assignments=()
+while [ $# -gt 0 ]; do
+    if [ "$1" = "--" ]; then
+        shift
+        assignments=("$@")
+        break
+    fi
+    sources+=("$(cd "$(dirname "$1")" && pwd)/$(basename "$1")")
+    shift
+done
+if [ ${#sources[@]} -eq 0 ]; then
+    sed -n '3,11p' "$0" | sed 's/^# \{0,1\}//'
+    exit 2
+fi
+[ ${#assignments[@]} -gt 0 ] || assignments=("${ALL[@]}")
+
+in_gradebook() {
+    python - "$1" <<'EOF'
+import sqlite3, sys
+from pathlib import Path
+
+if not Path("gradebook.db").exists():
+    sys.exit(1)
+with sqlite3.connect("gradebook.db") as db:
+    found = db.execute("SELECT 1 FROM assignment WHERE name = ?", (sys.argv[1],)).fetchone()
+sys.exit(0 if found else 1)
+EOF
+}
+
+echo "== collecting submissions"
+for source in "${sources[@]}"; do
+    if [ -d "$source" ]; then
+        mkdir -p submitted
+        cp -R "$source"/. submitted/
+    elif [ "${source##*.}" = "zip" ]; then
+        listing=$(python -m zipfile -l "$source")
+        for id in "${assignments[@]}"; do
+            if grep -q "_$id.ipynb" <<<"$listing"; then
+                mkdir -p "downloaded/$id/archive"
+                cp "$source" "downloaded/$id/archive/"
+                nbgrader zip_collect --force --strict "$id"
+            fi
+        done
+    else
+        echo "not a folder or a zip: $source" >&2
+        exit 2
+    fi
+done
+
+echo "== autograding"
+targets=()
+for id in "${assignments[@]}"; do
+    # autograde needs the assignment's source cells in the gradebook.
+    in_gradebook "$id" || nbgrader generate_assignment --force "$id"
+    if ls submitted/*/"$id"/"$id".ipynb >/dev/null 2>&1; then
+        targets+=("$id")
+    else
+        echo "$id: no submissions"
+    fi
+done
+if [ ${#targets[@]} -eq ${#ALL[@]} ]; then
+    targets=("[0-9][0-9]-*")  # one nbgrader run for the whole course
+fi
+for target in "${targets[@]}"; do
+    "${AUTOGRADE[@]}" "$target"
+done
+
+echo "== feedback"
+for target in "${targets[@]}"; do
+    nbgrader generate_feedback --force "$target"
+done
+
+nbgrader export --to grades.csv
+echo "== scores in grades.csv, feedback in feedback/<student>/<assignment>/"

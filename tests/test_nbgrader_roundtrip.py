@@ -1,0 +1,272 @@
+"""The instructor's round trip on real nbgrader, in a temporary copy of the course.
+
+Generate the six releases (they must equal ``exercises/``); hand in, as students would, the
+complete solutions, the blank releases and submissions with typical mistakes, one of them through
+an LMS-style zip; grade them all with ``scripts/grade-class.sh`` (zip_collect, autograde,
+generate_feedback, export); then read the gradebook: full marks, zero, and for each mistake the
+loss of exactly the points of the checks it should fail.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import control
+import numpy as np
+import pytest
+from nbformat import write
+from nbgrader_helpers import (
+    EXERCISES,
+    ROOT,
+    SOLUTIONS,
+    autograded_tests,
+    kernel_env,
+    nbgrader,
+    nbgrader_cells,
+    notebook_path,
+    read,
+)
+
+import pendlab
+from pendlab.grading import ASSIGNMENTS
+
+pytestmark = pytest.mark.slow
+
+SOLUTION_REGION = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION\n?", re.MULTILINE)
+
+
+def _hard_coded(K) -> str:
+    """A gain as a student copies it from a printout: six significant digits."""
+    return "[[" + ", ".join(f"{value:.6g}" for value in np.ravel(K)) + "]]"
+
+
+def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
+    """student → (assignment, answer cells replaced, grade_ids the mistake must fail)."""
+    sys_a = pendlab.linearize("A")
+    K_place = control.place(sys_a.A, sys_a.B, [-1, -2, -3, -4])
+    K_lqr = control.lqr(sys_a.A, sys_a.B, np.eye(4), 1.0)[0]
+    return {
+        "wrong-sign": (
+            "02-state-feedback",
+            {
+                "answer_place_gain": (
+                    "def place_gain(p, poles):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    return -control.place(sys.A, sys.B, poles)\n"
+                )
+            },
+            {"place_gain"},
+        ),
+        "wrong-weights": (
+            "02-state-feedback",
+            {
+                "answer_lqr_gain": (
+                    "def lqr_gain(p, Q, R):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    return control.lqr(sys.A, sys.B, np.eye(4), 1)[0]\n"
+                )
+            },
+            {"lqr_gain"},
+        ),
+        "preset-a-numbers": (
+            "02-state-feedback",
+            {
+                "answer_place_gain": (
+                    f"def place_gain(p, poles):\n    return np.array({_hard_coded(K_place)})\n"
+                ),
+                "answer_lqr_gain": (
+                    f"def lqr_gain(p, Q, R):\n    return np.array({_hard_coded(K_lqr)})\n"
+                ),
+            },
+            {"place_gain", "lqr_gain"},
+        ),
+        "slow-poles": (
+            "03-feedback-on-nonlinear",
+            {
+                "answer_catching_gain": (
+                    "def catching_gain(p):\n"
+                    "    # slow poles: a gentle controller\n"
+                    "    return place_gain(p, [-0.5, -0.6, -0.7, -0.8])\n"
+                )
+            },
+            {"catching_gain"},
+        ),
+        "transposed-l": (
+            "05-observer",
+            {
+                "answer_observer_gain": (
+                    "def observer_gain(p, poles):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    return control.place(sys.A.T, sys.C.T, poles)\n"
+                )
+            },
+            {"observer_gain"},
+        ),
+        "open-loop-poles": (
+            "05-observer",
+            {
+                "answer_observer_gain": (
+                    "def observer_gain(p, poles):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    open_loop = np.linalg.eigvals(sys.A)\n"
+                    "    return control.place(sys.A.T, sys.C.T, open_loop).T\n"
+                )
+            },
+            {"observer_gain"},
+        ),
+    }
+
+
+MISTAKES = _mistakes()
+#: The student whose submission arrives in an LMS zip rather than in a folder.
+ZIP_STUDENT, ZIP_ASSIGNMENT = "zoe", "02-state-feedback"
+
+
+def submission(assignment: str, *, filled: bool, replace: dict[str, str] | None = None):
+    """The release notebook, with the answer cells filled in from the solution if `filled`."""
+    release = read(notebook_path(EXERCISES, assignment))
+    solution = {
+        cell.metadata["nbgrader"]["grade_id"]: cell
+        for cell in read(notebook_path(SOLUTIONS, assignment)).cells
+        if "nbgrader" in cell.metadata
+    }
+    for cell in release.cells:
+        meta = cell.metadata.get("nbgrader", {})
+        if not meta.get("solution"):
+            continue
+        grade_id = meta["grade_id"]
+        if replace and grade_id in replace:
+            cell.source = replace[grade_id]
+        elif filled:
+            cell.source = SOLUTION_REGION.sub("", solution[grade_id].source)
+    return release
+
+
+@pytest.fixture(scope="module")
+def course(tmp_path_factory):
+    """A graded copy of the course: releases generated, submissions graded by the script."""
+    base = tmp_path_factory.mktemp("roundtrip")
+    course = base / "course"
+    course.mkdir()
+    shutil.copy2(ROOT / "nbgrader_config.py", course)
+    for name in ("solutions", "scripts"):
+        shutil.copytree(ROOT / name, course / name)
+    # One nbgrader run generates all six: the assignment id may be a glob.
+    nbgrader(course, "generate_assignment", "--force", "[0-9][0-9]-*")
+
+    incoming = base / "incoming"
+    students = {"perfect": dict.fromkeys(ASSIGNMENTS, True), "blank": dict.fromkeys(ASSIGNMENTS)}
+    for student, by_assignment in students.items():
+        for assignment, filled in by_assignment.items():
+            nb = submission(assignment, filled=bool(filled))
+            path = incoming / student / assignment / f"{assignment}.ipynb"
+            path.parent.mkdir(parents=True)
+            write(nb, path)
+    for student, (assignment, replace, _) in MISTAKES.items():
+        path = incoming / student / assignment / f"{assignment}.ipynb"
+        path.parent.mkdir(parents=True)
+        write(submission(assignment, filled=True, replace=replace), path)
+
+    lms = base / "lms-download.zip"
+    with zipfile.ZipFile(lms, "w") as archive:
+        nb = submission(ZIP_ASSIGNMENT, filled=True)
+        path = base / f"{ZIP_STUDENT}_attempt_2026-12-01_{ZIP_ASSIGNMENT}.ipynb"
+        write(nb, path)
+        archive.write(path, f"submissions/{path.name}")
+
+    result = subprocess.run(
+        ["bash", str(course / "scripts" / "grade-class.sh"), str(incoming), str(lms)],
+        cwd=base,
+        env=kernel_env(),
+        capture_output=True,
+        text=True,
+        timeout=1500,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr[-5000:]
+    return course
+
+
+def scores(course: Path, assignment: str, student: str) -> dict[str, float]:
+    """grade_id → autograded score of one student's notebook, read from the gradebook."""
+    from nbgrader.api import Gradebook
+
+    grade_ids = autograded_tests(read(notebook_path(SOLUTIONS, assignment)))
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gradebook:
+        return {
+            grade_id: gradebook.find_grade(grade_id, assignment, assignment, student).score
+            for grade_id in grade_ids
+        }
+
+
+def full_marks(assignment: str) -> dict[str, float]:
+    return autograded_tests(read(notebook_path(SOLUTIONS, assignment)))
+
+
+def max_points(assignment: str) -> float:
+    """The points of every graded cell, the manually graded ones included."""
+    nb = read(notebook_path(SOLUTIONS, assignment))
+    return sum(float(cell.metadata.nbgrader["points"]) for cell in nbgrader_cells(nb, grade=True))
+
+
+def test_generated_releases_equal_the_committed_ones(course):
+    for assignment in ASSIGNMENTS:
+        generated = (course / "exercises" / assignment / f"{assignment}.ipynb").read_bytes()
+        committed = notebook_path(EXERCISES, assignment).read_bytes()
+        assert generated == committed, f"exercises/{assignment} is stale: regenerate it"
+    assert {p.name for p in (course / "exercises").iterdir()} == set(ASSIGNMENTS)
+
+
+@pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
+def test_complete_submission_gets_full_marks(course, assignment):
+    assert scores(course, assignment, "perfect") == full_marks(assignment)
+
+
+@pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
+def test_blank_submission_gets_zero(course, assignment):
+    assert scores(course, assignment, "blank") == dict.fromkeys(full_marks(assignment), 0.0)
+
+
+@pytest.mark.parametrize("student", list(MISTAKES))
+def test_each_mistake_loses_exactly_the_points_of_its_checks(course, student):
+    assignment, _, failing = MISTAKES[student]
+    expected = {
+        grade_id: 0.0 if grade_id in failing else points
+        for grade_id, points in full_marks(assignment).items()
+    }
+    assert scores(course, assignment, student) == expected
+
+
+def test_submission_from_an_lms_zip_is_collected_and_graded(course):
+    assert (
+        course / "submitted" / ZIP_STUDENT / ZIP_ASSIGNMENT / f"{ZIP_ASSIGNMENT}.ipynb"
+    ).exists()
+    assert scores(course, ZIP_ASSIGNMENT, ZIP_STUDENT) == full_marks(ZIP_ASSIGNMENT)
+
+
+def test_feedback_is_html_with_the_scores_and_the_check_messages(course):
+    graded = [("perfect", assignment) for assignment in ASSIGNMENTS]
+    graded += [(student, assignment) for student, (assignment, _, _) in MISTAKES.items()]
+    for student, assignment in graded:
+        html = (course / "feedback" / student / assignment / f"{assignment}.html").read_text()
+        assert html.lstrip().lower().startswith("<!doctype html")
+        total = sum(scores(course, assignment, student).values())
+        assert f"Score: {total:.1f} / {max_points(assignment):.1f}" in html
+    wrong_sign = course / "feedback" / "wrong-sign" / "02-state-feedback" / "02-state-feedback.html"
+    assert "this course uses u = −Kx" in wrong_sign.read_text()
+
+
+def test_export_writes_a_csv_of_every_score(course):
+    with open(course / "grades.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    by_key = {(row["assignment"], row["student_id"]): float(row["raw_score"]) for row in rows}
+    for assignment in ASSIGNMENTS:
+        assert by_key[(assignment, "perfect")] == sum(full_marks(assignment).values())
+        assert by_key[(assignment, "blank")] == 0.0
+    assignment, _, failing = MISTAKES["preset-a-numbers"]
+    lost = sum(full_marks(assignment)[grade_id] for grade_id in failing)
+    assert by_key[(assignment, "preset-a-numbers")] == sum(full_marks(assignment).values()) - lost
