@@ -151,6 +151,13 @@ def six_digits(function):
 # -- helpers ---------------------------------------------------------------------------------
 
 
+class _Unreadable:
+    """An answer whose conversion to an array raises something else than TypeError."""
+
+    def __array__(self, *args, **kwargs):
+        raise RuntimeError("no")
+
+
 @pytest.mark.parametrize(
     "value", [[1, 2, 3, 4], np.arange(4.0), np.ones((1, 4)), np.ones((4, 1)), np.matrix(np.ones(4))]
 )
@@ -168,6 +175,7 @@ def test_as_gain_accepts_every_reasonable_form(value):
         ([1.0, np.nan, 0, 0], "NaN"),
         ({"K": 1}, "cannot be read"),
         (object(), "cannot be read"),
+        (_Unreadable(), "cannot be read"),
     ],
 )
 def test_as_gain_explains_what_is_wrong(value, match):

@@ -125,7 +125,7 @@ def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> 
         raise CheckFailed(f"{what} is a string ({_short(repr(value))}); expected numbers")
     try:
         array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+    except Exception:  # an answer's own __array__ or __float__ may raise anything
         raise CheckFailed(
             f"{what} is a {type(value).__name__} that cannot be read as an array of numbers"
         ) from None

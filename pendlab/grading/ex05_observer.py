@@ -91,7 +91,7 @@ def _poles(value, what):
         raise CheckFailed(f"{what} is None — did you forget a `return`?")
     try:
         poles = np.asarray(value, dtype=complex).ravel()
-    except (TypeError, ValueError):
+    except Exception:  # an answer's own __array__ or __complex__ may raise anything
         raise CheckFailed(f"{what} cannot be read as a list of numbers") from None
     if poles.size != 4:
         raise CheckFailed(f"{what} has {poles.size} poles; expected 4, one per state")
