@@ -1,6 +1,7 @@
 # pendlab: every target sets itself up from a fresh clone.
 #   make test   lint, then the whole test suite (pytest)
 #   make book   the HTML book, strictly, into _build/html
+#   make pdf    the book as one PDF (needs xelatex and latexmk), into _build/latex/pendlab.pdf
 # .venv is (re)built when it is missing or older than pyproject.toml.
 
 PYTHON ?= python3
@@ -11,11 +12,12 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book lint bench clean help grade release
+.PHONY: test book pdf lint bench clean help grade release
 
 help:
 	@echo "make test    lint and run the test suite"
 	@echo "make book    build the HTML book into _build/html"
+	@echo "make pdf     build the book as a PDF into _build/latex/pendlab.pdf (xelatex)"
 	@echo "make bench   run the benchmarks in bench/"
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
@@ -35,6 +37,11 @@ test: lint
 
 book: $(STAMP)
 	$(BIN)/jupyter-book build book --config _config.yml --path-output . \
+		--warningiserror --nitpick --keep-going
+
+# The same pages and execution cache as `make book`, typeset by xelatex.
+pdf: $(STAMP)
+	$(BIN)/jupyter-book build book --config _config.yml --path-output . --builder pdflatex \
 		--warningiserror --nitpick --keep-going
 
 bench: $(STAMP)

@@ -35,6 +35,13 @@ launch_buttons:
   colab_url: https://colab.research.google.com
   jupyterhub_url: https://jupyterhub.example.org
 
+# `make pdf`: the same pages through LaTeX (xelatex handles the Unicode of the prose).
+latex:
+  latex_engine: xelatex
+  use_jupyterbook_latex: false
+  latex_documents:
+    targetname: pendlab.tex
+
 html:
   use_search_button: true
   use_download_button: true
@@ -58,6 +65,8 @@ sphinx:
     # MathJax is shipped with the book (book/_static/mathjax) so that the mathematics renders
     # offline; the path is relative to the built book's _static folder.
     mathjax_path: mathjax/tex-chtml-full.js
+    # The PDF's index is made by makeindex, which every TeX installation has; xindy is optional.
+    latex_use_xindy: false
     autodoc_member_order: bysource
     autodoc_typehints: none
     napoleon_google_docstring: false

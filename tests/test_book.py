@@ -10,6 +10,7 @@ anchor that exist.
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -142,6 +143,31 @@ def test_page_internal_links_resolve(pages_in_browser, page):
 def test_book_has_animations_that_play_without_a_kernel(pages_in_browser):
     animated = [page for page, report in pages_in_browser.items() if report["animations"]]
     assert animated, "no page of the book embeds an animation"
+
+
+@pytest.mark.slow
+def test_make_pdf_typesets_the_book_without_missing_glyphs_or_references():
+    missing = [tool for tool in ("xelatex", "latexmk") if shutil.which(tool) is None]
+    if missing:
+        pytest.skip(
+            f"make pdf needs {' and '.join(missing)}: apt-get install texlive-xetex latexmk "
+            "texlive-latex-extra texlive-fonts-recommended fonts-freefont-otf lmodern"
+        )
+    jupyter_book = Path(sys.executable).parent / "jupyter-book"
+    result = subprocess.run(
+        [str(jupyter_book), *BUILD_ARGS, "--builder", "pdflatex"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=900,
+    )
+    assert result.returncode == 0, (result.stdout + result.stderr)[-6000:]
+    latex = ROOT / "_build" / "latex"
+    assert (latex / "pendlab.pdf").read_bytes()[:5] == b"%PDF-"
+    log = (latex / "pendlab.log").read_text(encoding="utf-8", errors="replace")
+    assert "Missing character" not in log, "a glyph of the text is missing from the PDF's fonts"
+    assert "There were undefined references" not in log, "the PDF has unresolved references"
 
 
 def test_the_book_folder_has_the_offline_mathjax():
