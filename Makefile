@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book pdf lint bench clean help grade release
+.PHONY: test book pdf lint bench clean help grade release grade-parallel
 
 help:
 	@echo "make test    lint and run the test suite"
@@ -21,6 +21,7 @@ help:
 	@echo "make bench   run the benchmarks in bench/"
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
+	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
 
 $(STAMP): pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
@@ -55,6 +56,11 @@ release: $(STAMP)
 grade: $(STAMP)
 	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=<folder or zip> [ASSIGNMENTS=...]"; exit 2; }
 	scripts/grade-class.sh $(SUBMISSIONS) $(if $(ASSIGNMENTS),-- $(ASSIGNMENTS))
+
+# Autograde what is in submitted/ with a worker per core, a progress line per submission and a
+# summary; the same sandboxed pipeline as `nbgrader autograde`.
+grade-parallel: $(STAMP)
+	$(BIN)/python -m pendlab.grading.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS))
 
 clean:
 	rm -rf _build

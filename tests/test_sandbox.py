@@ -286,3 +286,22 @@ def test_the_opt_out_is_explicit(monkeypatch):
     with Sandbox(["import os\ndef where():\n    return os.getcwd()\n"], limits=FAST) as box:
         assert not box.confine
         assert box.namespace()["where"]() != os.getcwd()
+
+
+def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
+    sandbox.prelaunch(FAST)
+    key = sandbox._spare_key(FAST, True)
+    spare = sandbox._SPARES[key]
+    secret = str(course / "solutions" / "answer.txt")
+    with Sandbox(
+        [f"def f():\n    return open({secret!r}).read()"],
+        limits=FAST,
+        hidden_paths=[str(course)],
+        spare=True,
+    ) as box:
+        assert box._child is spare
+        assert sandbox._SPARES[key] is not spare, "a new spare is on its way"
+        with pytest.raises(StudentError, match="No such file"):
+            box.namespace()["f"]()
+    sandbox._close_spares()
+    assert not sandbox._SPARES

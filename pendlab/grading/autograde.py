@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 import time
 from typing import Any
 
@@ -34,7 +35,7 @@ from nbgrader.preprocessors import ClearHiddenTests, DeduplicateIds, Execute, Nb
 from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
-from .sandbox import Limits, Sandbox, StudentError
+from .sandbox import Limits, Sandbox, StudentError, prelaunch
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
 
@@ -64,6 +65,9 @@ def configure(c: Any) -> None:
     if FeedbackHiddenTests not in feedback:
         feedback.insert(1, FeedbackHiddenTests)
     c.GenerateFeedback.preprocessors = feedback
+    if sys.argv[1:2] == ["autograde"]:
+        # Start the first child interpreter while nbgrader sets itself up.
+        prelaunch()
 
 
 class FeedbackHiddenTests(ClearHiddenTests):
@@ -126,6 +130,9 @@ class RepairSubmission(NbGraderPreprocessor):
     def preprocess(
         self, nb: NotebookNode, resources: ResourcesDict
     ) -> tuple[NotebookNode, ResourcesDict]:
+        # The autograde step comes next: its child interpreter can start now, in parallel.
+        grader = SandboxedGrade(config=self.config)
+        prelaunch(grader.limits(), grader.confine)
         source = _Source(self.config, resources)
         seen: dict[str, int] = {}
         for index, cell in enumerate(nb.cells):
@@ -214,6 +221,14 @@ class SandboxedGrade(NbGraderPreprocessor):
         help="Isolate the child's file system (default: yes unless PENDLAB_SANDBOX=unconfined).",
     ).tag(config=True)
 
+    def limits(self) -> Limits:
+        """The sandbox's limits as configured."""
+        return Limits(
+            cell_timeout=self.cell_timeout,
+            call_timeout=self.call_timeout,
+            memory_bytes=self.memory_limit,
+        )
+
     def _hidden_paths(self, resources: ResourcesDict) -> list[str]:
         coursedir = CourseDirectory(config=self.config)
         paths = [coursedir.root]
@@ -244,14 +259,9 @@ class SandboxedGrade(NbGraderPreprocessor):
             cell for cell in nb.cells if _is_test(cell.metadata.get("nbgrader", {}), cell.cell_type)
         ]
         checks = checks_for(assignment) if assignment in ASSIGNMENTS else {}
-        limits = Limits(
-            cell_timeout=self.cell_timeout,
-            call_timeout=self.call_timeout,
-            memory_bytes=self.memory_limit,
-        )
         box = Sandbox(
             [cell.source for cell in answers],
-            limits=limits,
+            limits=self.limits(),
             confine=self.confine,
             hidden_paths=self._hidden_paths(resources),
         )

@@ -91,6 +91,9 @@ def _start_worker(course: str) -> None:
     logging.getLogger("traitlets").addHandler(logging.NullHandler())
     logging.getLogger("traitlets").propagate = False
     config = _config(Path(course))
+    from .sandbox import prelaunch
+
+    prelaunch()  # the first submission's interpreter starts while nbgrader sets up
     _API = NbGraderAPI(coursedir=CourseDirectory(config=config), config=config)
 
 

@@ -24,6 +24,7 @@ separate process, the limits and the empty working directory, but not the file-s
 
 from __future__ import annotations
 
+import atexit
 import base64
 import contextlib
 import json
@@ -38,7 +39,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 __all__ = [
@@ -50,6 +51,7 @@ __all__ = [
     "StudentError",
     "decode",
     "encode",
+    "prelaunch",
     "strip_magics",
 ]
 
@@ -410,6 +412,12 @@ def _set_limits(limits: Limits) -> None:
     cap(resource.RLIMIT_FSIZE, limits.file_bytes)
     cap(resource.RLIMIT_NOFILE, limits.open_files)
     cap(resource.RLIMIT_CORE, 0)
+    if sys.platform.startswith("linux"):
+        # If the grader dies, so does the child (PR_SET_PDEATHSIG).
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None).prctl(1, signal.SIGKILL)
     if os.geteuid() == 0:
         # Counted per user: as root it only binds once the child has become `nobody`.
         cap(resource.RLIMIT_NPROC, limits.processes)
@@ -505,6 +513,9 @@ class Sandbox:
     hidden_paths : sequence of str, optional
         Paths the child must not see; the child checks this at start-up and the sandbox refuses
         to run if any of them is visible. The current directory is always among them.
+    spare : bool, default False
+        Once started, launch a spare child in the background, so that a restart or the next
+        sandbox with the same limits does not wait for an interpreter to start.
 
     Examples
     --------
@@ -520,6 +531,7 @@ class Sandbox:
         limits: Limits | None = None,
         confine: bool | None = None,
         hidden_paths: Sequence[str] = (),
+        spare: bool = False,
     ):
         self.cells = [strip_magics(source) for source in cells]
         self.limits = limits or Limits()
@@ -527,10 +539,10 @@ class Sandbox:
         self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
         self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
         self._skip: set[int] = set()
-        self._process: subprocess.Popen | None = None
+        self._child: _Child | None = None
         self._dead: str | None = None
-        self._tmp: str | None = None
         self._buffer = b""
+        self.spare = spare
         self.restarts = 0
 
     # lifecycle
@@ -595,9 +607,6 @@ class Sandbox:
     def close(self) -> None:
         """Stop the child and remove its files."""
         self._kill()
-        if self._tmp is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            self._tmp = None
 
     # the calls a check makes
 
@@ -661,63 +670,9 @@ class Sandbox:
     def _spawn(self) -> None:
         self._dead = None
         self._buffer = b""
-        if self._tmp is None:
-            self._tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
-            os.chmod(self._tmp, 0o700)
-        root = os.path.join(self._tmp, "root")
-        workdir = os.path.join(self._tmp, "work")
-        shutil.rmtree(workdir, ignore_errors=True)
-        os.makedirs(root, exist_ok=True)
-        os.makedirs(workdir)
-        if self.confine:
-            if not sys.platform.startswith("linux") or not shutil.which("unshare"):
-                raise SandboxUnavailable(
-                    "confining student code needs Linux namespaces (the `unshare` command of "
-                    f"util-linux); to grade without confinement set {OPT_OUT_VARIABLE}=unconfined"
-                )
-            as_root = os.geteuid() == 0
-            layout = _layout()
-            self._stubs = _stub_entries(layout)
-            script = _confine_script(root, layout, self.limits, as_root=as_root)
-            command = [
-                "unshare",
-                "--mount",
-                "--pid",
-                "--net",
-                "--ipc",
-                "--uts",
-                "--fork",
-                "--kill-child",
-                "--propagation",
-                "private",
-            ]
-            if not as_root:
-                command += ["--user", "--map-root-user"]
-            command += ["--", "/bin/sh", "-c", script]
-            env = _child_environment("/tmp/work")
-            cwd = "/"
-        else:
-            command = [sys.executable, "-I", "-m", "pendlab.grading.sandbox", "--child", workdir]
-            env = _child_environment(workdir)
-            cwd = workdir
-            self._stubs = {}
-        limits = self.limits
-        stderr = open(os.path.join(self._tmp, "stderr"), "wb")  # noqa: SIM115
-        try:
-            self._process = subprocess.Popen(
-                command,
-                stdin=subprocess.PIPE,
-                stdout=subprocess.PIPE,
-                stderr=stderr,
-                env=env,
-                cwd=cwd,
-                start_new_session=True,
-                preexec_fn=lambda: _set_limits(limits),
-            )
-        except OSError as error:
-            raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
-        finally:
-            stderr.close()
+        self._child = _take_spare(self.limits, self.confine) or _Child.launch(
+            self.limits, self.confine
+        )
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
         hidden = self.hidden_paths if self.confine else []
         try:
@@ -733,7 +688,7 @@ class Sandbox:
             visible = [
                 path
                 for path, entries in seen.items()
-                if entries is None or set(entries) - self._stubs.get(path, set())
+                if entries is None or set(entries) - self._child.stubs.get(path, set())
             ]
         except (ProtocolError, AttributeError):
             visible = ["?"]
@@ -743,30 +698,20 @@ class Sandbox:
                 f"the sandbox is not confined: the child can see {visible!r}; refusing to run "
                 "student code"
             )
+        if self.spare:
+            prelaunch(self.limits, self.confine)
+
+    @property
+    def _process(self) -> subprocess.Popen | None:
+        return self._child.process if self._child is not None else None
 
     def _stderr_tail(self) -> str:
-        if self._tmp is None:
-            return ""
-        try:
-            with open(os.path.join(self._tmp, "stderr"), "rb") as file:
-                file.seek(0, os.SEEK_END)
-                file.seek(max(0, file.tell() - 2000))
-                return file.read().decode("utf-8", "replace").strip()
-        except OSError:
-            return ""
+        return self._child.stderr_tail() if self._child is not None else ""
 
     def _kill(self) -> None:
-        process, self._process = self._process, None
-        if process is None:
-            return
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(process.pid, signal.SIGKILL)
-        with contextlib.suppress(ProcessLookupError):
-            process.kill()
-        process.wait()
-        for stream in (process.stdin, process.stdout):
-            if stream is not None:
-                stream.close()
+        child, self._child = self._child, None
+        if child is not None:
+            child.close()
 
     def _request(self, message: dict, timeout: float) -> dict:
         process = self._process
@@ -825,6 +770,128 @@ class Sandbox:
         tail = self._stderr_tail().splitlines()[-1:] if code else []
         detail = f": {tail[0]}" if tail else ""
         return f"the Python process running your code exited (status {code}){detail}"
+
+
+class _Child:
+    """One child interpreter (confined or not) and its private files, not yet given any code."""
+
+    def __init__(self, process: subprocess.Popen, tmp: str, stubs: dict[str, set[str]]):
+        self.process = process
+        self.tmp = tmp
+        self.stubs = stubs
+
+    @classmethod
+    def launch(cls, limits: Limits, confine: bool) -> _Child:
+        tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
+        os.chmod(tmp, 0o700)
+        root = os.path.join(tmp, "root")
+        workdir = os.path.join(tmp, "work")
+        os.makedirs(root)
+        os.makedirs(workdir)
+        stubs: dict[str, set[str]] = {}
+        if confine:
+            if not sys.platform.startswith("linux") or not shutil.which("unshare"):
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise SandboxUnavailable(
+                    "confining student code needs Linux namespaces (the `unshare` command of "
+                    f"util-linux); to grade without confinement set {OPT_OUT_VARIABLE}=unconfined"
+                )
+            as_root = os.geteuid() == 0
+            layout = _layout()
+            stubs = _stub_entries(layout)
+            script = _confine_script(root, layout, limits, as_root=as_root)
+            command = ["unshare", "--mount", "--pid", "--net", "--ipc", "--uts", "--fork"]
+            command += ["--kill-child", "--propagation", "private"]
+            if not as_root:
+                command += ["--user", "--map-root-user"]
+            command += ["--", "/bin/sh", "-c", script]
+            env = _child_environment("/tmp/work")
+            cwd = "/"
+        else:
+            command = [sys.executable, "-I", "-m", "pendlab.grading.sandbox", "--child", workdir]
+            env = _child_environment(workdir)
+            cwd = workdir
+        stderr = open(os.path.join(tmp, "stderr"), "wb")  # noqa: SIM115
+        try:
+            process = subprocess.Popen(
+                command,
+                stdin=subprocess.PIPE,
+                stdout=subprocess.PIPE,
+                stderr=stderr,
+                env=env,
+                cwd=cwd,
+                start_new_session=True,
+                preexec_fn=lambda: _set_limits(limits),
+            )
+        except OSError as error:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
+        finally:
+            stderr.close()
+        return cls(process, tmp, stubs)
+
+    def stderr_tail(self) -> str:
+        try:
+            with open(os.path.join(self.tmp, "stderr"), "rb") as file:
+                file.seek(0, os.SEEK_END)
+                file.seek(max(0, file.tell() - 2000))
+                return file.read().decode("utf-8", "replace").strip()
+        except OSError:
+            return ""
+
+    def close(self) -> None:
+        process = self.process
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(process.pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            process.kill()
+        process.wait()
+        for stream in (process.stdin, process.stdout):
+            if stream is not None:
+                stream.close()
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+
+#: Children started ahead of time, by (limits, confine); each serves one sandbox.
+_SPARES: dict[tuple[Limits, bool], _Child] = {}
+
+
+def _spare_key(limits: Limits, confine: bool) -> tuple[Limits, bool]:
+    # Timeouts are the parent's business; only what the child was started with matters.
+    return (replace(limits, startup_timeout=0, cell_timeout=0, call_timeout=0), confine)
+
+
+def prelaunch(limits: Limits | None = None, confine: bool | None = None) -> None:
+    """Start a child interpreter now, for the next :class:`Sandbox` with these limits.
+
+    An interpreter takes a second or two to start; starting it while the grader does other
+    work hides that time. The spare is confined exactly as any child, holds no student code
+    until a sandbox takes it, and is stopped when this process exits.
+    """
+    limits = limits or Limits()
+    confine = confinement_requested(confine)
+    key = _spare_key(limits, confine)
+    spare = _SPARES.get(key)
+    if spare is not None and spare.process.poll() is None:
+        return
+    # If it cannot start, the sandbox that needs it will say why.
+    with contextlib.suppress(SandboxUnavailable):
+        _SPARES[key] = _Child.launch(limits, confine)
+
+
+def _take_spare(limits: Limits, confine: bool) -> _Child | None:
+    spare = _SPARES.pop(_spare_key(limits, confine), None)
+    if spare is not None and spare.process.poll() is not None:
+        spare.close()
+        return None
+    return spare
+
+
+@atexit.register
+def _close_spares() -> None:
+    while _SPARES:
+        _, spare = _SPARES.popitem()
+        spare.close()
 
 
 class _Unsupported:
