@@ -197,6 +197,16 @@ def test_as_trajectory_reports_time_by_state():
     assert helpers.as_trajectory(np.zeros((4, 10)), "X", 10).shape == (4, 10)
 
 
+def test_as_trajectory_names_the_field_of_a_solver_result():
+    t = np.linspace(0.0, 1.0, 11)
+    result = solve_ivp(lambda _, x: -x, (0.0, 1.0), np.ones(4), t_eval=t)
+    with pytest.raises(CheckFailed, match=r"solve_ivp result; return its array `\.y`"):
+        helpers.as_trajectory(result, "X", t.size)
+    run = simulate("A", [0, 0, 0.1, 0], 1.0, t_eval=t)
+    with pytest.raises(CheckFailed, match=r"Simulation; return its array `\.x`"):
+        helpers.as_trajectory(run, "X", t.size)
+
+
 def test_poles_match_ignores_order_and_rounding_but_not_a_wrong_pole():
     poles = np.array([-1.0, -2.0, -3.0, -4.0])
     assert helpers.poles_match(poles[::-1] * (1 + 1e-5), poles)

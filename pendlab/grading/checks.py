@@ -161,6 +161,10 @@ def as_observer_gain(value: Any, what: str = "L") -> NDArray:
 
 def as_trajectory(value: Any, what: str, n_times: int, n_rows: int = 4) -> NDArray:
     """A trajectory as an (n_rows, T) array; (T, n_rows) is reported as transposed."""
+    for field, kind in (("x", "Simulation"), ("y", "solve_ivp result")):
+        # In the student's own kernel the result object itself may come back; name the field.
+        if not isinstance(value, np.ndarray | list | tuple) and hasattr(value, field):
+            raise CheckFailed(f"{what} is a {kind}; return its array `.{field}` instead")
     array = as_array(value, what)
     if array.shape == (n_rows, n_times):
         return array
