@@ -11,11 +11,6 @@
 # score to grades.csv. Run from anywhere; it works in the course directory (this repository).
 set -euo pipefail
 
-cd "$(dirname "$0")/.."
-# nbgrader starts alembic and the kernel from PATH, so the environment's bin comes first.
-if [ -d .venv/bin ]; then
-    export PATH="$PWD/.venv/bin:$PATH"
-fi
 ALL=(01-nonlinear-model 02-state-feedback 03-feedback-on-nonlinear 04-saturation 05-observer
     06-output-feedback)
 # The one autograding step (it takes an assignment id or a glob); the rest stays as it is.
@@ -29,6 +24,11 @@ while [ $# -gt 0 ]; do
         assignments=("$@")
         break
     fi
+    if [ ! -e "$1" ]; then
+        echo "no such folder or zip: $1" >&2
+        exit 2
+    fi
+    # Sources are resolved from where the script was called, before moving to the course.
     sources+=("$(cd "$(dirname "$1")" && pwd)/$(basename "$1")")
     shift
 done
@@ -37,6 +37,12 @@ if [ ${#sources[@]} -eq 0 ]; then
     exit 2
 fi
 [ ${#assignments[@]} -gt 0 ] || assignments=("${ALL[@]}")
+
+cd "$(dirname "$0")/.."
+# nbgrader starts alembic and the kernel from PATH, so the environment's bin comes first.
+if [ -d .venv/bin ]; then
+    export PATH="$PWD/.venv/bin:$PATH"
+fi
 
 in_gradebook() {
     python - "$1" <<'EOF'
