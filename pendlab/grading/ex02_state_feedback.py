@@ -20,7 +20,7 @@ def _place_gain(answers, p, poles):
     return as_gain(answer, f"place_gain(p, poles) for {describe(p)}")
 
 
-def diagnose_gain(K, p, A, B, wanted_poles=None):
+def _diagnose_gain(K, p, A, B, wanted_poles=None):
     """Why K is not the requested gain: a student-actionable phrase, or None if nothing fits."""
     if wanted_poles is not None and poles_match(np.linalg.eigvals(A + B @ K), wanted_poles):
         return "these poles are placed for u = +Kx; this course uses u = −Kx (negate K)"
@@ -54,7 +54,7 @@ def check_place_gain(answers, hidden):
             K = _place_gain(answers, p, poles)
             if poles_match(np.linalg.eigvals(A - B @ K), poles):
                 continue
-            why = diagnose_gain(K, p, A, B, poles)
+            why = _diagnose_gain(K, p, A, B, poles)
             raise CheckFailed(
                 why
                 or f"the closed-loop poles of A − BK are not the requested ones for {describe(p)}"
