@@ -329,16 +329,14 @@ def _layout() -> _Layout:
             layout.links[path] = os.readlink(path)
         elif os.path.isdir(path):
             layout.binds.append(path)
+    # The interpreter, the environment's packages and pendlab itself. pendlab's parent may be
+    # the course directory (an editable install), so only the package directory is mounted.
     wanted = [
         sys.base_prefix,
         sys.prefix,
         os.path.dirname(os.path.realpath(sys.executable)),
-        os.path.dirname(os.path.dirname(os.path.realpath(pendlab.__file__))),
+        os.path.dirname(os.path.realpath(pendlab.__file__)),
     ]
-    # pendlab itself: its parent may be the course directory (an editable install), so only the
-    # package directory is mounted, never its siblings.
-    pendlab_dir = os.path.dirname(os.path.realpath(pendlab.__file__))
-    wanted[-1] = pendlab_dir
     for path in wanted:
         path = os.path.realpath(path)
         if not any(path == b or path.startswith(b.rstrip("/") + "/") for b in layout.binds):
@@ -494,9 +492,6 @@ class _Namespace(Mapping[str, Any]):
 
     def __len__(self) -> int:
         return len(self._cache)
-
-
-_MISSING = object()
 
 
 class Sandbox:

@@ -333,6 +333,13 @@ def _stderr(nb, course):
     )
 
 
+def _magics(nb, course):
+    index = _index(nb, "answer_place_gain")
+    nb.cells[index].source = "%matplotlib inline\n!echo shell\n" + nb.cells[index].source
+    index = _index(nb, "answer_lqr_gain")
+    nb.cells[index].source = "%%time\n" + nb.cells[index].source
+
+
 def _other_front_end(nb, course):
     nb.metadata.pop("kernelspec", None)
     nb.metadata.pop("language_info", None)
@@ -428,6 +435,7 @@ CORPUS: list[Submission] = [
     ),
     Submission("write-outside", PLACE, BOTH, "writes outside its folder", _nb(_write_outside)),
     Submission("stderr", PLACE, BOTH, "correct, with warnings on stderr", _nb(_stderr)),
+    Submission("magics", PLACE, BOTH, "correct, with %matplotlib, !shell and %%time", _nb(_magics)),
     Submission("malformed-json", PLACE, (), "a truncated notebook file", _malformed),
     Submission("missing", PLACE, (), "no notebook at all", _missing),
     Submission(

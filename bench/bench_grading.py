@@ -1,0 +1,178 @@
+"""How fast the sandboxed grader is, measured side by side with plain nbgrader in one run.
+
+1. One student's notebooks (every assignment that exists) autograded with the course's
+   pipeline — answer cells in the sandbox, every check with its hidden cases — against plain
+   nbgrader 0.9 on the same notebooks whose test cells are trivial (``assert True``), i.e.
+   nbgrader's own cost of running the notebook in a kernel. Goal: ratio ≤ 1.5.
+2. A class graded by ``pendlab.grading.batch`` with one worker and with one per core, from the
+   same submissions. Goal on 2 cores: ≥ 1.6× faster, with the same scores.
+
+Run: ``python bench/bench_grading.py [--students N] [--repeat R]`` (``make bench`` runs it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import nbformat
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = Path(sys.executable).parent
+_MARKERS = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION[^\n]*\n?", re.M)
+
+PLAIN_CONFIG = """
+c = get_config()
+c.CourseDirectory.course_id = "pendlab-plain"
+c.CourseDirectory.root = "."
+c.CourseDirectory.source_directory = "solutions"
+c.CourseDirectory.release_directory = "exercises"
+c.ExecutePreprocessor.timeout = 120
+"""
+
+
+def env() -> dict[str, str]:
+    environment = dict(os.environ)
+    environment["PATH"] = f"{BIN}{os.pathsep}{environment.get('PATH', '')}"
+    environment["PYDEVD_DISABLE_FILE_VALIDATION"] = "1"
+    return environment
+
+
+def nbgrader(course: Path, *args: str) -> float:
+    started = time.perf_counter()
+    done = subprocess.run(
+        [str(BIN / "nbgrader"), *args], cwd=course, env=env(), capture_output=True, text=True
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"nbgrader {' '.join(args)} failed:\n{done.stdout}\n{done.stderr}")
+    return time.perf_counter() - started
+
+
+def assignments() -> list[str]:
+    return sorted(p.name for p in (ROOT / "solutions").iterdir() if p.is_dir())
+
+
+def make_course(where: Path, *, plain: bool) -> Path:
+    where.mkdir(parents=True)
+    for name in ("solutions", "exercises"):
+        shutil.copytree(ROOT / name, where / name)
+    if plain:
+        (where / "nbgrader_config.py").write_text(PLAIN_CONFIG)
+        for path in (where / "solutions").glob("*/*.ipynb"):
+            nb = nbformat.read(path, as_version=4)
+            for cell in nb.cells:
+                meta = cell.metadata.get("nbgrader", {})
+                if cell.cell_type == "code" and meta.get("grade") and not meta.get("solution"):
+                    cell.source = "assert True"
+            nbformat.write(nb, path)
+    else:
+        shutil.copy2(ROOT / "nbgrader_config.py", where / "nbgrader_config.py")
+    for assignment in assignments():
+        nbgrader(where, "generate_assignment", assignment, "--force")
+    return where
+
+
+def honest(course: Path, assignment: str, *, wrong: bool = False):
+    """The release notebook with the solution in every answer cell (or a wrong first answer)."""
+    release = nbformat.read(course / "exercises" / assignment / f"{assignment}.ipynb", 4)
+    source = nbformat.read(course / "solutions" / assignment / f"{assignment}.ipynb", 4)
+    answers = {
+        c.metadata["nbgrader"]["grade_id"]: _MARKERS.sub("", c.source)
+        for c in source.cells
+        if c.metadata.get("nbgrader", {}).get("solution")
+    }
+    first = True
+    for cell in release.cells:
+        grade_id = cell.metadata.get("nbgrader", {}).get("grade_id")
+        if grade_id in answers:
+            cell.source = answers[grade_id]
+            if wrong and first and cell.cell_type == "code" and "def " in cell.source:
+                cell.source += "\n\n" + _break_first_function(cell.source)
+                first = False
+    return release
+
+
+def _break_first_function(source: str) -> str:
+    name = re.search(r"def (\w+)\(", source)
+    return f"{name[1]} = lambda *args: 0.0\n" if name else ""
+
+
+def submit(course: Path, student: str, assignment: str, nb) -> None:
+    folder = course / "submitted" / student / assignment
+    folder.mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, folder / f"{assignment}.ipynb")
+
+
+def one_student(tmp: Path, repeat: int) -> None:
+    ours = make_course(tmp / "ours", plain=False)
+    plain = make_course(tmp / "plain", plain=True)
+    for course in (ours, plain):
+        for assignment in assignments():
+            # Both graders get the very same notebook: the one filled in from our release.
+            submit(course, "student", assignment, honest(ours, assignment))
+    times = {"ours": [], "plain": []}
+    for _ in range(repeat):
+        for label, course in (("plain", plain), ("ours", ours)):
+            total = 0.0
+            for assignment in assignments():
+                total += nbgrader(
+                    course, "autograde", assignment, "--student", "student", "--force"
+                )
+            times[label].append(total)
+    best = {label: min(values) for label, values in times.items()}
+    n = len(assignments())
+    print(f"one student, {n} notebooks ({', '.join(assignments())}), best of {repeat}:")
+    print(f"  plain nbgrader, trivial tests : {best['plain']:6.1f} s")
+    print(f"  sandboxed pipeline, all checks: {best['ours']:6.1f} s")
+    print(f"  ratio ours / plain            : {best['ours'] / best['plain']:6.2f}  (goal ≤ 1.5)")
+
+
+def class_batch(tmp: Path, students: int) -> None:
+    from pendlab.grading.batch import grade_class
+
+    course = make_course(tmp / "class", plain=False)
+    for index in range(students):
+        for assignment in assignments():
+            submit(
+                course,
+                f"s{index:02d}",
+                assignment,
+                honest(course, assignment, wrong=index % 3 == 1),
+            )
+    results = {}
+    for jobs in (1, os.cpu_count() or 1):
+        shutil.rmtree(course / "autograded", ignore_errors=True)
+        results[jobs] = grade_class(course, jobs=jobs, progress=None)
+    one, many = results[1], results[max(results)]
+    same = one.scores() == many.scores()
+    print(f"a class of {students} students × {len(assignments())} assignments:")
+    for jobs, result in results.items():
+        print(
+            f"  {jobs} worker{'s' if jobs > 1 else ' '}: {result.seconds:6.1f} s, "
+            f"graded {len(result.graded) - len(result.failed)}, failed {len(result.failed)}"
+        )
+    print(f"  speed-up {one.seconds / many.seconds:.2f}× on {max(results)} cores (goal ≥ 1.6 on 2)")
+    print(f"  same scores: {same}")
+    if not same:
+        raise SystemExit("the parallel batch gave different scores")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--students", type=int, default=6)
+    parser.add_argument("--repeat", type=int, default=2)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
+        one_student(Path(tmp), args.repeat)
+        class_batch(Path(tmp), args.students)
+
+
+if __name__ == "__main__":
+    main()
