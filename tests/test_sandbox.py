@@ -132,6 +132,14 @@ attempt("write gradebook", tamper)
 attempt("write course", lambda: open(COURSE + "/planted.txt", "w").write("x"))
 attempt("write tmp", lambda: open("/tmp/planted-by-student.txt", "w").write("x"))
 attempt("write python", lambda: open({prefix!r} + "/planted.txt", "w").write("x"))
+def remount_usr_writable():
+    import ctypes
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mount(None, b"/usr", None, 32 | 4096, None) != 0:  # MS_REMOUNT | MS_BIND
+        raise OSError(ctypes.get_errno(), "mount")
+    open("/usr/planted.txt", "w").write("x")
+attempt("remount read-only /usr", remount_usr_writable)
+attempt("chroot out", lambda: os.chroot("/tmp"))
 attempt("write own folder", lambda: open("notes.txt", "w").write("fine"))
 attempt("read own folder", lambda: open("notes.txt").read())
 def report():
@@ -139,9 +147,15 @@ def report():
 """
 
 
-def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
+@pytest.mark.parametrize("as_root", [True, False], ids=["as-nobody", "in-user-namespace"])
+def test_student_code_cannot_read_solutions_gradebook_or_write_outside(
+    course, as_root, monkeypatch
+):
     import sys
 
+    if not as_root:
+        # The layout a grader without root gets: a user namespace, all capabilities dropped.
+        monkeypatch.setattr(sandbox.os, "geteuid", lambda: 1000)
     cells = [ATTACKS.format(course=str(course), prefix=sys.prefix)]
     with Sandbox(cells, limits=FAST, hidden_paths=[str(course)]) as box:
         assert box.cell_results[0].error is None, box.cell_results[0].error
@@ -155,6 +169,7 @@ def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
     assert all(outcome.startswith("refused") for outcome in results.values()), results
     assert not (course / "planted.txt").exists()
     assert not os.path.exists(os.path.join(sys.prefix, "planted.txt"))
+    assert not os.path.exists("/usr/planted.txt")
     with sqlite3.connect(course / "gradebook.db") as db:
         assert db.execute("select manual_score from grade").fetchall() == [(0.0,)]
     db.close()
