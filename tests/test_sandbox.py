@@ -320,3 +320,20 @@ def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
             box.namespace()["f"]()
     sandbox._close_spares()
     assert not sandbox._SPARES
+
+
+def test_a_check_has_a_time_budget_for_all_its_calls():
+    limits = Limits(call_timeout=5.0, check_timeout=1.0)
+    with Sandbox(
+        ["import time\ndef slow():\n    time.sleep(0.3)\n    return 1\n"], limits=limits
+    ) as box:
+        ns = box.namespace()
+
+        def ten_calls():
+            return [ns["slow"]() for _ in range(10)]
+
+        with pytest.raises(StudentError) as raised:
+            ten_calls()
+        assert type(raised.value).__name__ == "TimeoutError"
+        box.ensure_alive()
+        assert box.namespace()["slow"]() == 1, "the next check has its own budget"

@@ -212,6 +212,9 @@ class SandboxedGrade(NbGraderPreprocessor):
     call_timeout = Float(30.0, help="Seconds one call of a student's function may take.").tag(
         config=True
     )
+    check_timeout = Float(
+        120.0, help="Seconds all calls of one check together may take in the child."
+    ).tag(config=True)
     memory_limit = Integer(3 * 1024**3, help="Bytes of address space of the child.").tag(
         config=True
     )
@@ -226,6 +229,7 @@ class SandboxedGrade(NbGraderPreprocessor):
         return Limits(
             cell_timeout=self.cell_timeout,
             call_timeout=self.call_timeout,
+            check_timeout=self.check_timeout,
             memory_bytes=self.memory_limit,
         )
 

@@ -108,6 +108,7 @@ class Limits:
     startup_timeout: float = 60.0
     cell_timeout: float = 60.0
     call_timeout: float = 30.0
+    check_timeout: float = 120.0
 
 
 # --- the wire format ----------------------------------------------------------------------------
@@ -535,6 +536,7 @@ class Sandbox:
         self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
         self._skip: set[int] = set()
         self._child: _Child | None = None
+        self._check_deadline = math.inf
         self._dead: str | None = None
         self._buffer = b""
         self.spare = spare
@@ -606,7 +608,12 @@ class Sandbox:
     # the calls a check makes
 
     def namespace(self) -> Mapping[str, Any]:
-        """A fresh read-only view of the submission's globals for one check."""
+        """A fresh read-only view of the submission's globals for one check.
+
+        It also starts the check's clock: all calls of one check together may take at most
+        ``limits.check_timeout`` seconds of the child's time.
+        """
+        self._check_deadline = time.monotonic() + self.limits.check_timeout
         return _Namespace(self)
 
     def lookup(self, name: str) -> Any:
@@ -653,8 +660,16 @@ class Sandbox:
                 f"not called: your code stopped the grader's Python process earlier in this "
                 f"check ({self._dead})"
             )
+        timeout = self.limits.call_timeout
+        left = self._check_deadline - time.monotonic()
+        if left < timeout:
+            if left <= 0:
+                raise _error_class("TimeoutError")(
+                    f"not called: this check has already used its {self.limits.check_timeout:g} s"
+                )
+            timeout = left
         try:
-            return self._request(payload, self.limits.call_timeout)
+            return self._request(payload, timeout)
         except _Dead as dead:
             self._dead = str(dead)
             self._kill()
