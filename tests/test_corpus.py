@@ -116,3 +116,10 @@ def test_feedback_names_what_is_wrong_without_hidden_tests(course, batch):
     assert "this course uses u = −Kx" in html
     for secret in ("HIDDEN TESTS", "hidden=True", "OTHER_POLES", "-1.5, -2.5"):
         assert secret not in html
+
+
+def test_the_batch_refuses_a_course_without_the_sandboxed_pipeline(tmp_path):
+    (tmp_path / "nbgrader_config.py").write_text("c = get_config()\nc.CourseDirectory.root = '.'\n")
+    (tmp_path / "submitted" / "alice" / PLACE).mkdir(parents=True)
+    with pytest.raises(RuntimeError, match="does not install the sandboxed pipeline"):
+        grade_class(tmp_path, jobs=1, progress=None)

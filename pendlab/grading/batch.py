@@ -218,6 +218,13 @@ def grade_class(
     if bin_dir not in os.environ.get("PATH", "").split(os.pathsep):
         os.environ["PATH"] = bin_dir + os.pathsep + os.environ.get("PATH", "")
     config = _config(course)
+    installed = config.get("Autograde", {}).get("autograde_preprocessors", [])
+    if not any(getattr(pp, "__name__", pp) == "SandboxedGrade" for pp in installed):
+        raise RuntimeError(
+            f"{course / 'nbgrader_config.py'} does not install the sandboxed pipeline "
+            "(pendlab.grading.autograde.configure(c)); refusing to grade with student code "
+            "in nbgrader's kernel"
+        )
     cwd = os.getcwd()
     os.chdir(course)
     try:
