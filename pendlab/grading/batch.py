@@ -124,6 +124,8 @@ def _submissions(course: Path, coursedir, assignments: list[str] | None, student
     """(assignment, student) pairs found in the submitted directory."""
     submitted = course / coursedir.submitted_directory
     pairs = []
+    if not submitted.is_dir():
+        return pairs
     for student_dir in sorted(p for p in submitted.iterdir() if p.is_dir()):
         if students and student_dir.name not in students:
             continue
@@ -274,7 +276,8 @@ def grade_class(
         result.graded = list(outcomes.values())
         return result
     result.graded = [outcomes[pair] for pair in pairs]
-    _record(course, config, result.graded)
+    if result.graded:
+        _record(course, config, result.graded)
     result.seconds = time.monotonic() - started
     say(summary(result))
     return result
