@@ -236,7 +236,10 @@ def state_space() -> StateSpaceForm:
     ]
     solution = sp.solve(equations, [r_dd, phi_dd], dict=True)[0]
 
-    q_definition = 4 * (s.M + s.m) - 3 * s.m * sp.cos(s.phi) ** 2
+    # Kept unevaluated so that it prints as the lecture writes it, 4(M+m) − 3m cos²φ.
+    q_definition = sp.Add(
+        sp.Mul(4, s.M + s.m, evaluate=False), -3 * s.m * sp.cos(s.phi) ** 2, evaluate=False
+    )
     f_entries = [s.v, None, s.omega, None]
     g_entries = [sp.Integer(0), None, sp.Integer(0), None]
     for row, acceleration in ((1, solution[r_dd]), (3, solution[phi_dd])):

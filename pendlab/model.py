@@ -246,6 +246,8 @@ def linearize(p: Params | str, at: str = "upright"):
         ]
     )
     B = np.array([[0.0], [4.0 * p.l], [0.0], [-3.0 * s]]) / (p.l * d)
+    # Without friction −4b/d is −0.0; adding 0.0 makes it print as 0.
+    A += 0.0
     return control.ss(
         A,
         B,

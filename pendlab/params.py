@@ -28,10 +28,9 @@ class Params:
 
     Raises
     ------
-    TypeError
-        If a field is not a real number.
     ValueError
-        If a field is not finite or out of its range; the message names the field and the value.
+        If a field is not a real number, not finite, or out of its range; the message names the
+        field and the value.
 
     Examples
     --------
@@ -49,7 +48,7 @@ class Params:
         for field in fields(self):
             value = getattr(self, field.name)
             if isinstance(value, bool) or not isinstance(value, Real):
-                raise TypeError(
+                raise ValueError(
                     f"Params.{field.name} must be a real number, got {value!r} "
                     f"of type {type(value).__name__}"
                 )

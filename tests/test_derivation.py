@@ -94,6 +94,8 @@ def test_state_space_is_written_as_the_lecture_writes_it(s):
     assert form.f[1].has(sin(2 * s.phi))
     assert form.f[3].has(sin(2 * s.phi))
     assert "q" in sp.latex(form.f)
+    # q itself keeps the lecture's collected 4(M+m).
+    assert r"4 \left(M + m\right)" in sp.latex(form.q_definition)
     assert is_zero(form.rhs.subs(form.q, form.q_definition)[1] - lecture_rhs(s)[1])
 
 

@@ -255,7 +255,7 @@ def test_params_rejects_impossible_values(kwargs, message):
 
 @pytest.mark.parametrize("bad", ["1.0", None, True, 1 + 2j])
 def test_params_rejects_non_numbers(bad):
-    with pytest.raises(TypeError, match=r"Params\.M must be a real number"):
+    with pytest.raises(ValueError, match=r"Params\.M must be a real number"):
         Params(M=bad, m=0.2, l=1.0)
 
 
@@ -296,3 +296,8 @@ def test_unknown_equilibrium_lists_both_names():
         model.equilibrium("down")
     with pytest.raises(ValueError, match=r"expected 'upright' or 'hanging'"):
         model.linearize("A", at="down")
+
+
+def test_frictionless_linearization_has_no_negative_zero():
+    A = model.linearize("A").A
+    assert not np.any(np.signbit(A) & (A == 0))
