@@ -70,7 +70,9 @@ def luenberger_gain(A: ArrayLike, C: ArrayLike, poles: ArrayLike) -> NDArray[np.
     Raises
     ------
     ValueError
-        If the shapes do not fit or the poles cannot be placed (python-control's reason).
+        If the shapes do not fit, if (A, C) is not observable (the rank of the observability
+        matrix [C; CA; …; CAⁿ⁻¹] is below n, so some poles of A − LC cannot move), or if the
+        poles cannot be placed otherwise (python-control's reason).
     """
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
@@ -82,22 +84,39 @@ def luenberger_gain(A: ArrayLike, C: ArrayLike, poles: ArrayLike) -> NDArray[np.
     poles = np.asarray(poles).reshape(-1)
     if poles.size != n:
         raise ValueError(f"give {n} observer poles, got {poles.size}")
+    # By duality python-control would blame "the controllability matrix" of (Aᵀ, Cᵀ); the
+    # student's question is whether y = C x reveals the whole state.
+    rank = np.linalg.matrix_rank(control.obsv(A, C))
+    if rank < n:
+        raise ValueError(
+            f"(A, C) is not observable: the observability matrix [C; CA; …; CA^{n - 1}] has rank "
+            f"{rank}, it needs rank {n} for the poles of A − LC to be placed; measure more of the "
+            "state (more rows in C)"
+        )
     return np.asarray(control.place(A.T, C.T, poles), dtype=float).T
 
 
 def kalman_gain(
     A: ArrayLike, C: ArrayLike, QN: ArrayLike, RN: ArrayLike, G: ArrayLike | None = None
 ) -> NDArray[np.float64]:
-    """The steady-state Kalman filter gain L for ẋ = Ax + Bu + Gw, y = Cx + v (``control.lqe``).
+    """The steady-state Kalman filter gain L for ẋ = Ax + Bu + Gw, y = Cx + η (``control.lqe``).
+
+    The sensor noise is η, not v: v is the cart's velocity throughout the course. The filter is
+    continuous-time, so w and η are white noise described by their *intensities* E[w(t) w(s)ᵀ] =
+    QN δ(t − s) (power spectral densities, in unit² · s), not by variances. A Gaussian sample
+    of standard deviation σ held constant for τ seconds, as :func:`pendlab.simulate.simulate`
+    draws its noise (τ = ``noise_period``), has at low frequencies the intensity σ² τ.
 
     Parameters
     ----------
     A : array_like, shape (n, n)
     C : array_like, shape (p, n)
     QN : array_like, shape (k, k) or scalar
-        Covariance of the process noise w (for actuator noise of std σ: G = B, QN = σ²).
+        Intensity of the process noise w; for actuator noise of standard deviation σ held over
+        τ: G = B, QN = σ² τ.
     RN : array_like, shape (p, p) or scalar
-        Covariance of the sensor noise v (diagonal of the std devs squared).
+        Intensity of the sensor noise η; for held sensor noise of standard deviations σᵢ per
+        output, the diagonal matrix of σᵢ² τ.
     G : array_like, shape (n, k), optional
         How w enters; default the identity (k = n).
 

@@ -59,6 +59,32 @@ def test_luenberger_gain_rejects_bad_shapes():
         luenberger_gain(np.ones((4, 3)), sys.C, [-1, -2, -3, -4])
 
 
+def test_luenberger_gain_refuses_an_unobservable_pair_and_says_why():
+    sys = pendlab.linearize("A")
+    # From the cart's speed alone its position is never seen: rank 3 of 4.
+    only_speed = np.array([[0.0, 1.0, 0.0, 0.0]])
+    with pytest.raises(ValueError, match=r"\(A, C\) is not observable.*rank 3.*needs rank 4"):
+        luenberger_gain(sys.A, only_speed, [-1, -2, -3, -4])
+    # From the angle alone it is not observable either (r and v never reach φ).
+    with pytest.raises(ValueError, match="not observable"):
+        luenberger_gain(sys.A, C[1:], [-1, -2, -3, -4])
+    # The position alone is enough.
+    L = luenberger_gain(sys.A, C[:1], [-1, -2, -3, -4])
+    np.testing.assert_allclose(
+        np.sort(np.linalg.eigvals(sys.A - L @ C[:1]).real), [-4, -3, -2, -1], atol=1e-6
+    )
+
+
+def test_kalman_gain_docstring_speaks_of_intensities_and_held_noise():
+    doc = kalman_gain.__doc__
+    assert "covariance" not in doc.lower()
+    assert "intensit" in doc
+    assert "QN = σ² τ" in doc
+    # v is the cart's velocity in this course; the sensor noise must have another name.
+    assert "y = Cx + v" not in doc
+    assert "sensor noise v" not in doc
+
+
 def test_kalman_gain_is_lqe_and_stabilises_the_error():
     sys = pendlab.linearize("A")
     QN, RN = 0.5**2, np.diag([0.01**2, 0.002**2])
