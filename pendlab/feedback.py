@@ -10,7 +10,39 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["as_gain", "closed_loop_poles", "saturate"]
+__all__ = ["WholeLqrResultError", "as_gain", "closed_loop_poles", "saturate"]
+
+
+class WholeLqrResultError(TypeError):
+    """A gain that is the whole triple (K, S, E) ``control.lqr`` returns, not its K."""
+
+    @staticmethod
+    def message(name: str = "K", verb: str = "pass") -> str:
+        """The hint, for a gain called `name` that the reader should `verb` ("pass", "return")."""
+        return (
+            f"{name} looks like the whole result (K, S, E) of control.lqr; {verb} its first "
+            "element: K, S, E = control.lqr(A, B, Q, R)"
+        )
+
+    @staticmethod
+    def matches(K: object, n_states: int) -> bool:
+        """Whether K is shaped like (K, S, E): n gains, an n × n matrix and n poles.
+
+        Judged by shapes, not types, so the triple is recognised also after it has travelled
+        as plain lists (as answers do between a grader's processes).
+        """
+        if not isinstance(K, tuple | list) or len(K) != 3:
+            return False
+        try:
+            gain, riccati, poles = (np.shape(part) for part in K)
+        except Exception:  # a part's own __array__ or __len__ may raise anything
+            return False
+        return (
+            int(np.prod(gain)) == n_states
+            and len(gain) <= 2
+            and riccati == (n_states, n_states)
+            and poles == (n_states,)
+        )
 
 
 def as_gain(K: ArrayLike, n_states: int = 4) -> NDArray[np.float64]:
@@ -34,7 +66,8 @@ def as_gain(K: ArrayLike, n_states: int = 4) -> NDArray[np.float64]:
     Raises
     ------
     TypeError
-        If K is not numeric (strings, None, objects).
+        If K is not numeric (strings, None, objects); a :class:`WholeLqrResultError` if it is
+        the whole result (K, S, E) of ``control.lqr``.
     ValueError
         If K has another shape or an entry that is not finite.
 
@@ -45,11 +78,8 @@ def as_gain(K: ArrayLike, n_states: int = 4) -> NDArray[np.float64]:
     """
     if K is None or isinstance(K, str | bytes):
         raise TypeError(f"K must be a numeric array of {n_states} gains, got {type(K).__name__}")
-    if isinstance(K, tuple) and len(K) == 3 and all(isinstance(part, np.ndarray) for part in K):
-        raise TypeError(
-            "K looks like the whole result (K, S, E) of control.lqr; pass its first element: "
-            "K, S, E = control.lqr(A, B, Q, R)"
-        )
+    if WholeLqrResultError.matches(K, n_states):
+        raise WholeLqrResultError(WholeLqrResultError.message())
     try:
         arr = np.asarray(K)  # a numpy.matrix becomes a plain ndarray here
         if np.iscomplexobj(arr):

@@ -183,6 +183,25 @@ def test_as_gain_explains_what_is_wrong(value, match):
         helpers.as_gain(value)
 
 
+def test_as_gain_names_the_whole_lqr_result_also_as_plain_lists():
+    sys_ = pendlab.linearize("A")
+    result = control.lqr(sys_.A, sys_.B, np.eye(4), 1.0)
+    plain = [np.asarray(part).tolist() for part in result]  # as it comes back from a sandbox
+    for value in (result, tuple(plain), plain):
+        with pytest.raises(
+            CheckFailed,
+            match=r"^lqr_gain looks like the whole result \(K, S, E\) of control.lqr; "
+            "return its first element",
+        ):
+            helpers.as_gain(value, "lqr_gain")
+
+
+def test_as_gain_accepts_complex_numbers_only_without_imaginary_parts():
+    assert helpers.as_gain(np.arange(4.0) + 0j).dtype == float
+    with pytest.raises(CheckFailed, match="complex entries"):
+        helpers.as_gain(np.arange(4.0) + 1j)
+
+
 def test_as_observer_gain_reports_a_transposed_gain():
     assert helpers.as_observer_gain(np.ones((4, 2))).shape == (4, 2)
     with pytest.raises(CheckFailed, match=r"shape \(2, 4\); expected \(4, 2\) — did you transpose"):
@@ -429,6 +448,16 @@ def test_ignoring_q_and_r_fails_the_hidden_weights():
 
     run("02-state-feedback", "lqr_gain", False, lqr_gain=fixed_weights)
     fails("02-state-feedback", "lqr_gain", True, "Q = I, R = 1", lqr_gain=fixed_weights)
+
+
+def test_returning_the_whole_lqr_result_is_named():
+    def whole(p, Q, R):
+        A, B, _ = _linear(p)
+        return control.lqr(A, B, Q, R)
+
+    for assignment in ("02-state-feedback", "03-feedback-on-nonlinear"):
+        grade_id = "lqr_gain" if assignment.startswith("02") else "gains_on_nonlinear"
+        fails(assignment, grade_id, False, r"whole result \(K, S, E\)", lqr_gain=whole)
 
 
 def test_swapped_weights_fail():

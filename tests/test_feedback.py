@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import pendlab
-from pendlab.feedback import as_gain, closed_loop_poles, saturate
+from pendlab.feedback import WholeLqrResultError, as_gain, closed_loop_poles, saturate
 
 EXPECTED = np.array([[1.0, -2.0, 3.5, 4.0]])
 
@@ -85,6 +85,15 @@ def test_as_gain_names_the_lqr_tuple_mistake():
     sys = pendlab.linearize("A")
     with pytest.raises(TypeError, match=r"whole result \(K, S, E\) of control.lqr"):
         as_gain(control.lqr(sys.A, sys.B, np.eye(4), 1))
+
+
+def test_as_gain_names_the_lqr_triple_also_as_lists_but_not_three_numbers():
+    sys = pendlab.linearize("A")
+    plain = [np.asarray(part).tolist() for part in control.lqr(sys.A, sys.B, np.eye(4), 1)]
+    with pytest.raises(WholeLqrResultError, match=r"pass its first element"):
+        as_gain(plain)
+    with pytest.raises(ValueError, match="shape"):
+        as_gain((1.0, 2.0, 3.0))
 
 
 def test_as_gain_rejects_complex_gains():

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 
+from .. import feedback
 from ..model import dynamics, linearize
 from ..params import PRESETS, Params, as_params
 from .base import Answers, CheckFailed
@@ -124,7 +125,15 @@ def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> 
     if isinstance(value, str | bytes):
         raise CheckFailed(f"{what} is a string ({_short(repr(value))}); expected numbers")
     try:
-        array = np.asarray(value, dtype=float)
+        array = np.asarray(value)
+        if np.iscomplexobj(array):
+            # Complex numbers with no imaginary part (from eig, say) are still real answers.
+            if np.any(array.imag != 0):
+                raise CheckFailed(f"{what} has complex entries; expected real numbers")
+            array = array.real
+        array = np.asarray(array, dtype=float)
+    except CheckFailed:
+        raise
     except Exception:  # an answer's own __array__ or __float__ may raise anything
         raise CheckFailed(
             f"{what} is a {type(value).__name__} that cannot be read as an array of numbers"
@@ -137,10 +146,21 @@ def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> 
 
 
 def as_gain(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
-    """A state-feedback gain as a (1, n) array, from a list, (n,), (1, n), (n, 1) or a matrix."""
+    """A state-feedback gain as a (1, n) array, from a list, (n,), (1, n), (n, 1) or a matrix.
+
+    The forms accepted are those of :func:`pendlab.feedback.as_gain`, which also recognises the
+    whole (K, S, E) of ``control.lqr``, and complex numbers whose imaginary parts are zero; for
+    anything else the messages here name `what` and say what was expected.
+    """
+    try:
+        return feedback.as_gain(value, n_states)
+    except feedback.WholeLqrResultError:
+        raise CheckFailed(feedback.WholeLqrResultError.message(what, "return")) from None
+    except Exception:  # an answer's own __array__ or __float__ may raise anything
+        pass
     array = as_array(value, what)
     if array.size == n_states and array.ndim <= 2 and (array.ndim < 2 or 1 in array.shape):
-        return array.reshape(1, n_states)
+        return as_gain(array, what, n_states)  # a complex answer with no imaginary part
     raise CheckFailed(
         f"{what} has shape {array.shape}; expected ({1}, {n_states}), one gain per state "
         "(r, v, φ, ω), for u = −K x"
