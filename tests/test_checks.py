@@ -556,14 +556,45 @@ def test_linearised_closed_loop_instead_of_the_nonlinear_one_is_named():
     )
 
 
-def test_slow_poles_stabilise_the_linear_but_not_the_nonlinear_model():
+def test_slow_poles_keep_the_rod_up_but_are_named_too_slow_not_unstable():
+    # With these poles the nonlinear loop keeps |φ| ≤ 0.2 rad and comes to rest, only later
+    # than 15 s: it must not be told that it fails to stabilise the nonlinear model.
+    for poles in ([-0.5, -0.6, -0.7, -0.8], [-0.3, -0.4, -0.5, -0.6]):
+        K = place_gain("A", poles)
+        t = np.linspace(0.0, 60.0, 61)
+        x, _, fell = helpers.reference_run("A", [0, 0, 0.2, 0], t, K=K)
+        assert not fell
+        assert np.max(np.abs(x[2])) <= 0.2 + 1e-9
+        with pytest.raises(CheckFailed) as failure:
+            run("03-feedback-on-nonlinear", "catching_gain", False, catching_gain=lambda p, K=K: K)
+        message = str(failure.value)
+        assert "not the nonlinear model" not in message
+        assert "keeps the rod of the nonlinear model of preset A from φ0 = 0.2 rad up" in message
+        assert "not upright and at rest after 15 s" in message
+        assert "too slow" in message
+
+
+def test_a_gain_under_which_the_rod_falls_is_named_so():
     fails(
         "03-feedback-on-nonlinear",
         "catching_gain",
         False,
-        r"stabilises the linear model but not the nonlinear model of preset A from φ0 = 0.2 rad",
-        catching_gain=lambda p: place_gain(p, [-0.5, -0.6, -0.7, -0.8]),
+        r"stabilises the linear model but not the nonlinear model of preset A from φ0 = 0.2 rad: "
+        "the rod falls",
+        catching_gain=lambda p: place_gain(p, [-0.01, -0.02, -0.03, -0.04]),
     )
+
+
+def test_catch_outcome_tells_caught_fallen_runaway_and_unsettled_apart():
+    def outcome(poles, phi0):
+        return helpers.catch_outcome("A", place_gain("A", poles), [0, 0, phi0, 0])
+
+    assert outcome([-1, -2, -3, -4], 0.5) == "caught"
+    assert outcome([-0.5, -0.6, -0.7, -0.8], 0.2) == "unsettled"
+    assert outcome([-0.2, -0.3, -0.4, -0.5], 1.0) == "fell"
+    assert outcome([-0.2, -0.3, -0.4, -0.5], 0.5) == "ran away"
+    assert helpers.converges("A", place_gain("A", [-1, -2, -3, -4]), [0, 0, 0.5, 0])
+    assert not helpers.converges("A", place_gain("A", [-0.5, -0.6, -0.7, -0.8]), [0, 0, 0.2, 0])
 
 
 def test_lqr_with_unit_weights_does_not_catch_the_heavy_rod_from_half_a_radian():

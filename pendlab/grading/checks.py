@@ -27,6 +27,7 @@ __all__ = [
     "as_observer_gain",
     "as_trajectory",
     "call",
+    "catch_outcome",
     "converges",
     "describe",
     "linear_model",
@@ -229,6 +230,41 @@ def poles_match(actual: Any, expected: Any, rtol: float = 1e-3) -> bool:
     return bool(np.all(distance[rows, cols] <= tolerance))
 
 
+def _solve(p, x0, t, K, u_max):
+    """solve_ivp of the nonlinear loop u = −K x at the times `t`; with K, stopped by the events
+    "the rod falls" (|φ| = π/2) and "the cart runs away" (|r| = 100 m), in that order."""
+    p = as_params(p)
+    gain = np.zeros((1, 4)) if K is None else np.asarray(K, dtype=float).reshape(1, 4)
+
+    def force(x):
+        u = -(gain @ x)
+        return u if u_max is None else np.clip(u, -u_max, u_max)
+
+    def rhs(_, x):
+        return dynamics(x, force(x)[0], p)
+
+    def falls(_, x):
+        return np.pi / 2 - abs(x[2])
+
+    def runs_away(_, x):
+        return 100.0 - abs(x[0])
+
+    falls.terminal = runs_away.terminal = True
+    # The open-loop rod falls by design: follow it through its swings.
+    events = None if K is None else (falls, runs_away)
+    sol = solve_ivp(
+        rhs,
+        (t[0], t[-1]),
+        np.asarray(x0, dtype=float),
+        method="DOP853",
+        t_eval=t,
+        rtol=1e-10,
+        atol=1e-10,
+        events=events,
+    )
+    return sol, force
+
+
 def reference_run(
     p: Params | str,
     x0: Any,
@@ -248,37 +284,44 @@ def reference_run(
     fell : bool
         Whether the rod fell (|φ| > π/2) or the cart ran away before t[-1].
     """
-    p = as_params(p)
-    gain = np.zeros((1, 4)) if K is None else np.asarray(K, dtype=float).reshape(1, 4)
-
-    def force(x):
-        u = -(gain @ x)
-        return u if u_max is None else np.clip(u, -u_max, u_max)
-
-    def rhs(_, x):
-        return dynamics(x, force(x)[0], p)
-
-    def fallen(_, x):
-        return min(np.pi / 2 - abs(x[2]), 100.0 - abs(x[0]))
-
-    fallen.terminal = True
-    # The open-loop rod falls by design: follow it through its swings.
-    events = None if K is None else fallen
-    sol = solve_ivp(
-        rhs,
-        (t[0], t[-1]),
-        np.asarray(x0, dtype=float),
-        method="DOP853",
-        t_eval=t,
-        rtol=1e-10,
-        atol=1e-10,
-        events=events,
-    )
+    sol, force = _solve(p, x0, t, K, u_max)
     x = np.full((4, t.size), np.nan)
     x[:, : sol.y.shape[1]] = sol.y
     u = np.full(t.size, np.nan)
     u[: sol.y.shape[1]] = force(sol.y)[0] if sol.y.size else []
     return x, u, sol.status == 1
+
+
+#: Upright and at rest, on (v, φ, ω): the cart's speed, the angle and its rate.
+AT_REST = np.array([0.05, 0.01, 0.05])
+
+
+def catch_outcome(
+    p: Params | str,
+    K: NDArray,
+    x0: Any,
+    *,
+    u_max: float | None = None,
+    t_final: float = 15.0,
+) -> str:
+    """How u = −K x (saturated at `u_max`) ends on the nonlinear model from x0, by `t_final`.
+
+    Returns
+    -------
+    str
+        ``"caught"``: the rod never falls and at `t_final` it is upright and at rest,
+        |φ| < 0.01 rad, |ω| < 0.05 rad/s, with the cart's speed |v| < 0.05 m/s (the cart's
+        position is not required back at 0: with strong friction an LQR loop can bring it back
+        on a time scale of tens of seconds);
+        ``"fell"``: the rod fell (|φ| reached π/2);
+        ``"ran away"``: the cart left |r| < 100 m with the rod still up;
+        ``"unsettled"``: the rod stayed up but is not upright and at rest at `t_final` — the
+        loop is too slow (or keeps oscillating).
+    """
+    sol, _ = _solve(p, x0, np.array([0.0, t_final]), np.asarray(K, dtype=float), u_max)
+    if sol.status == 1:
+        return "fell" if sol.t_events[0].size else "ran away"
+    return "caught" if bool(np.all(np.abs(sol.y[1:, -1]) < AT_REST)) else "unsettled"
 
 
 def converges(
@@ -289,16 +332,6 @@ def converges(
     u_max: float | None = None,
     t_final: float = 15.0,
 ) -> bool:
-    """Whether u = −K x (saturated at `u_max`) catches the rod of the nonlinear model from x0.
-
-    Caught: the rod never falls (|φ| < π/2 all along, the cart within 100 m) and at `t_final`
-    it is upright and at rest, |φ| < 0.01 rad, |ω| < 0.05 rad/s, with the cart's speed
-    |v| < 0.05 m/s. The cart's position is not required back at 0: with strong friction an LQR
-    loop can bring it back on a time scale of tens of seconds.
-    """
-    t = np.array([0.0, t_final])
-    x, _, fell = reference_run(p, x0, t, K=K, u_max=u_max)
-    if fell:
-        return False
-    final = np.abs(x[:, -1])
-    return bool(np.all(final[1:] < np.array([0.05, 0.01, 0.05])))
+    """Whether u = −K x (saturated at `u_max`) catches the rod of the nonlinear model from x0:
+    :func:`catch_outcome` is ``"caught"``."""
+    return catch_outcome(p, K, x0, u_max=u_max, t_final=t_final) == "caught"

@@ -11,7 +11,7 @@ from .checks import (
     as_gain,
     as_trajectory,
     call,
-    converges,
+    catch_outcome,
     describe,
     linear_model,
     parameter_sets,
@@ -22,6 +22,8 @@ from .checks import (
 
 ASSIGNMENT = "03-feedback-on-nonlinear"
 POLES = (-1.0, -2.0, -3.0, -4.0)
+#: The time by which the rod must be upright and at rest [s].
+T_CAUGHT = 15.0
 
 
 def _stable(A, B, K) -> bool:
@@ -34,10 +36,19 @@ def _require_catch(p, K, angles, who: str) -> None:
         hint = " — −K would: this course uses u = −Kx" if _stable(A, B, -K) else ""
         raise CheckFailed(f"{who} does not stabilise the linearised model of {describe(p)}{hint}")
     for phi0 in angles:
-        if not converges(p, K, [0.0, 0.0, phi0, 0.0]):
+        outcome = catch_outcome(p, K, [0.0, 0.0, phi0, 0.0], t_final=T_CAUGHT)
+        start = f"the nonlinear model of {describe(p)} from φ0 = {phi0:g} rad"
+        if outcome == "fell":
+            raise CheckFailed(f"{who} stabilises the linear model but not {start}: the rod falls")
+        if outcome == "ran away":
             raise CheckFailed(
-                f"{who} stabilises the linear model but not the nonlinear model of {describe(p)} "
-                f"from φ0 = {phi0:g} rad"
+                f"{who} stabilises the linear model but not {start}: the cart runs away"
+            )
+        if outcome == "unsettled":
+            raise CheckFailed(
+                f"{who} keeps the rod of {start} up, but it is not upright and at rest after "
+                f"{T_CAUGHT:g} s (|φ| < 0.01 rad, |ω| < 0.05 rad/s, |v| < 0.05 m/s): the loop is "
+                "too slow — place its poles further left"
             )
 
 
