@@ -519,6 +519,34 @@ def test_observer_poles_must_beat_the_fastest_controller_pole():
     fails("05-observer", "observer_poles", False, "4", observer_poles=lambda poles: [-10])
 
 
+def test_faster_means_every_observer_pole_left_of_every_controller_pole():
+    controller = [-1, -2, -3, -4]
+    assert helpers.observer_is_faster([-5, -6, -7, -8], controller)
+    assert helpers.observer_is_faster([-4.5 + 3j, -4.5 - 3j, -6, -7], controller)
+    # Left of the slowest controller pole but not of the fastest: not faster.
+    assert not helpers.observer_is_faster([-3.5, -5, -6, -7], controller)
+    assert not helpers.observer_is_faster([-4, -5, -6, -7], controller)
+    assert not helpers.observer_is_faster([-5, -6, -7, -8], [-1 + 6j, -1 - 6j, -8.5, -9])
+
+
+def test_exercises_5_and_6_judge_the_same_observer_poles_alike():
+    # Poles left of the slowest controller pole (−1) but not of the fastest (−4).
+    between = [-3.5, -5.0, -6.0, -7.0]
+    fails("05-observer", "observer_poles", False, "not faster", observer_poles=lambda _: between)
+
+    def between_gains(p):
+        return place_gain(p, [-1, -2, -3, -4]), observer_gain(p, between)
+
+    fails(
+        "06-output-feedback",
+        "output_feedback_gains",
+        False,
+        "observer is slower than the controller for preset A: every observer pole lies to the "
+        "left of every controller pole",
+        output_feedback_gains=between_gains,
+    )
+
+
 def test_observability_matrix_transposed_is_named():
     fails(
         "05-observer",

@@ -21,6 +21,7 @@ from nbgrader_helpers import (
 )
 
 from pendlab.grading import ASSIGNMENTS, checks_for
+from pendlab.grading.checks import FASTER_RULE
 
 WRITTEN = list(ASSIGNMENTS)
 TEST_CELL = re.compile(
@@ -60,6 +61,15 @@ def test_sources_are_well_formed(assignment):
         if cell.cell_type == "code":
             assert "### BEGIN SOLUTION" in cell.source
     assert nbgrader_cells(nb, grade=True, solution=False), "at least one autograded cell"
+
+
+@pytest.mark.parametrize("assignment", ["05-observer", "06-output-feedback"])
+@pytest.mark.parametrize("directory", [SOLUTIONS, EXERCISES])
+def test_faster_than_the_controller_is_defined_as_the_checks_define_it(directory, assignment):
+    # Exercises 5 and 6 must say in the same words what their checks test.
+    nb = read(notebook_path(directory, assignment))
+    text = " ".join(" ".join(c.source.split()) for c in nb.cells if c.cell_type == "markdown")
+    assert f"**Faster than the controller** means here that {FASTER_RULE}." in text
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)

@@ -22,6 +22,7 @@ from ..params import PRESETS, Params, as_params
 from .base import Answers, CheckFailed
 
 __all__ = [
+    "FASTER_RULE",
     "as_array",
     "as_gain",
     "as_observer_gain",
@@ -31,6 +32,7 @@ __all__ = [
     "converges",
     "describe",
     "linear_model",
+    "observer_is_faster",
     "parameter_sets",
     "poles_match",
     "reference_run",
@@ -202,6 +204,21 @@ def linear_model(p: Params | str) -> tuple[NDArray, NDArray, NDArray]:
     """A, B, C of the upright linearisation (2)/(14), as arrays."""
     sys = linearize(as_params(p), "upright")
     return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+
+
+#: When an observer is "faster than the controller", in the words of exercises 5 and 6.
+FASTER_RULE = (
+    "every observer pole lies to the left of every controller pole: the largest real part of "
+    "the observer poles is smaller than the smallest real part of the controller poles"
+)
+
+
+def observer_is_faster(observer_poles: Any, controller_poles: Any) -> bool:
+    """Whether the observer is faster than the controller, :data:`FASTER_RULE`:
+    max Re(observer poles) < min Re(controller poles)."""
+    observer = np.asarray(observer_poles, dtype=complex).ravel()
+    controller = np.asarray(controller_poles, dtype=complex).ravel()
+    return bool(np.max(observer.real) < np.min(controller.real))
 
 
 def _poly_close(a: NDArray, b: NDArray, rtol: float) -> bool:

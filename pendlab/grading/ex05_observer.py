@@ -8,11 +8,13 @@ import numpy as np
 from ..params import PRESETS
 from .base import CheckFailed, graded_check
 from .checks import (
+    FASTER_RULE,
     as_array,
     as_observer_gain,
     call,
     describe,
     linear_model,
+    observer_is_faster,
     parameter_sets,
     poles_match,
 )
@@ -114,10 +116,10 @@ def check_observer_poles(answers, hidden):
         poles = _poles(answer, "observer_poles(controller_poles)")
         if np.max(poles.real) >= 0:
             raise CheckFailed("some observer poles are not stable: every real part must be < 0")
-        if np.max(poles.real) >= min(controller):
+        if not observer_is_faster(poles, controller):
             raise CheckFailed(
-                "some observer poles are not faster than the controller's: every observer pole "
-                "needs a real part left of the fastest controller pole, for any controller_poles"
+                f"some observer poles are not faster than the controller's: {FASTER_RULE}, "
+                "for any controller_poles"
             )
         if np.any(np.abs(poles.imag) > 0) and not poles_match(poles, np.conj(poles)):
             raise CheckFailed("complex observer poles must come in conjugate pairs")

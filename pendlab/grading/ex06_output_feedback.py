@@ -9,6 +9,7 @@ from ..params import PRESETS, Params
 from ..simulate import simulate
 from .base import CheckFailed, graded_check
 from .checks import (
+    FASTER_RULE,
     as_array,
     as_gain,
     as_observer_gain,
@@ -16,6 +17,7 @@ from .checks import (
     call,
     describe,
     linear_model,
+    observer_is_faster,
     parameter_sets,
     rng_for,
     unseen_params,
@@ -78,10 +80,10 @@ def check_output_feedback_gains(answers, hidden):
             raise CheckFailed(f"A − BK is not stable {where}: check K and the sign of u = −K x̂")
         if np.max(observer.real) >= 0:
             raise CheckFailed(f"A − LC is not stable {where}: check L")
-        if np.max(observer.real) >= np.max(controller.real):
+        if not observer_is_faster(observer, controller):
             raise CheckFailed(
-                f"the observer is slower than the controller {where}: every pole of A − LC must "
-                "lie left of the slowest pole of A − BK"
+                f"the observer is slower than the controller {where}: {FASTER_RULE} (the poles "
+                "of A − LC and of A − BK)"
             )
         run = reference(p, K, L, X0, t, SENSOR_NOISE, ACTUATOR_NOISE, seed=2026)
         late = t >= T_FINAL - 3.0
