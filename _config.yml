@@ -28,11 +28,11 @@ repository:
   branch: main
 
 # Launch buttons on every chapter. `jupyterhub_url` is the course's JupyterHub; leave it empty to
-# hide that button.
+# hide that button. No Colab button: Colab cannot open the chapters' MyST sources (the exercise
+# pages link the .ipynb notebooks on Colab themselves).
 launch_buttons:
   notebook_interface: jupyterlab
   binderhub_url: https://mybinder.org
-  colab_url: https://colab.research.google.com
   jupyterhub_url: https://jupyterhub.example.org
 
 # `make pdf`: the same pages through LaTeX (xelatex handles the Unicode of the prose).

@@ -178,7 +178,22 @@ const animations = Array.from(document.querySelectorAll("div.animation")).map((d
 const errors = Array.from(document.querySelectorAll(
     ".cell_output .output.error, .cell_output .output.traceback, .cell_output .output.stderr, "
     + ".system-message, .problematic")).map((el) => el.innerText.slice(0, 300));
+// TeX that MathJax left as text: a visible text node outside typeset math and code showing a
+// delimiter or environment, as an output's own "$$...$$" that the book's MathJax never reads.
+const texLeaks = [];
+const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+for (let node = walker.nextNode(); node; node = walker.nextNode()) {
+    const text = node.textContent;
+    if (!text.includes("$$") && !text.includes("\\begin{")) continue;
+    const parent = node.parentElement;
+    if (!parent || parent.closest("mjx-container, script, style, pre, code, textarea, noscript")) {
+        continue;
+    }
+    if (parent.checkVisibility && !parent.checkVisibility()) continue;
+    texLeaks.push(text.trim().slice(0, 200));
+}
 return {
+    texLeaks: texLeaks,
     math: math.length,
     rendered: math.filter((el) => el.querySelector("mjx-container")).length,
     mathErrors: Array.from(document.querySelectorAll("mjx-merror")).map((e) => e.textContent),

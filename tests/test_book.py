@@ -14,9 +14,10 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from urllib.parse import unquote, urlsplit
+from urllib.parse import parse_qs, unquote, urlsplit
 
 import pytest
+import yaml
 from book_browser import (
     BOOK,
     BUILD_ARGS,
@@ -100,6 +101,13 @@ def test_page_renders_its_mathematics(pages_in_browser, page):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("page", toc_pages())
+def test_page_shows_no_untypeset_tex(pages_in_browser, page):
+    leaks = pages_in_browser[page]["texLeaks"]
+    assert not leaks, f"visible TeX that MathJax did not typeset: {leaks}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
 def test_page_images_and_animations_load(pages_in_browser, page):
     report = pages_in_browser[page]
     broken = [image["src"][:120] for image in report["images"] if not image["loaded"]]
@@ -172,3 +180,64 @@ def test_make_pdf_typesets_the_book_without_missing_glyphs_or_references():
 
 def test_the_book_folder_has_the_offline_mathjax():
     assert (BOOK / "_static" / "mathjax" / "tex-chtml-full.js").is_file()
+
+
+EXERCISE_PAGES = [page for page in toc_pages() if page.startswith("exercises/0")]
+
+
+def course_repository() -> str:
+    config = yaml.safe_load((ROOT / "_config.yml").read_text(encoding="utf-8"))
+    return config["repository"]["url"].rstrip("/")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", EXERCISE_PAGES)
+def test_exercise_page_launch_links_carry_their_query_once_escaped(pages_in_browser, page):
+    notebook = f"{page.split('/')[-1]}.ipynb"
+    links = [
+        link
+        for link in pages_in_browser[page]["links"]
+        if link.endswith(notebook) or notebook in unquote(urlsplit(link).query)
+    ]
+    hub = [link for link in links if "/hub/user-redirect/git-pull" in link]
+    binder = [link for link in links if "/v2/gh/" in link]
+    assert hub, f"no JupyterHub link to {notebook}: {links}"
+    assert binder, f"no Binder link to {notebook}: {links}"
+    for link in hub:
+        query = parse_qs(urlsplit(link).query, strict_parsing=True)
+        assert sorted(query) == ["branch", "repo", "urlpath"], f"{link}: keys {sorted(query)}"
+        assert query["repo"] == [course_repository()]
+        assert query["urlpath"][0].endswith(f"exercises/{page.split('/')[-1]}/{notebook}")
+    for link in binder:
+        query = parse_qs(urlsplit(link).query, strict_parsing=True)
+        assert sorted(query) == ["urlpath"], f"{link}: keys {sorted(query)}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", ["preface", *EXERCISE_PAGES])
+def test_page_gives_the_colab_install_line_for_the_configured_repository(pages_in_browser, page):
+    line = f'%pip install "pendlab @ git+{course_repository()}"'
+    assert line in pages_in_browser[page]["text"], f"{page} does not show {line}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", toc_pages())
+def test_page_hub_links_have_nbgitpullers_query_keys(pages_in_browser, page):
+    # The header's launch button and the exercise pages' links alike: a doubly escaped "&"
+    # would reach nbgitpuller as the key "amp;urlpath".
+    for link in pages_in_browser[page]["links"]:
+        if "/git-pull?" in link:
+            query = parse_qs(urlsplit(link).query, strict_parsing=True)
+            assert sorted(query) == ["branch", "repo", "urlpath"], f"{link}: keys {sorted(query)}"
+
+
+@pytest.mark.slow
+def test_no_colab_link_points_at_a_page_source(pages_in_browser):
+    # Colab opens .ipynb files only; the chapters' sources are MyST Markdown.
+    bad = [
+        link
+        for report in pages_in_browser.values()
+        for link in report["links"]
+        if "colab.research.google.com" in link and not urlsplit(link).path.endswith(".ipynb")
+    ]
+    assert not bad, f"Colab links to something Colab cannot open: {sorted(set(bad))[:5]}"
