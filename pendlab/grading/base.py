@@ -17,6 +17,7 @@ on object identity or on anything else in the student's namespace.
 from __future__ import annotations
 
 import importlib
+import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -173,7 +174,19 @@ def run_check(
         With a message the student can act on.
     ValueError
         If the assignment or the grade_id is unknown.
+    RuntimeError
+        If nbgrader runs it while autograding: the authoritative scores come from the sandboxed
+        grader, never from the student's kernel.
     """
+    if os.environ.get("NBGRADER_EXECUTION") == "autograde":
+        # The authoritative score is computed outside the student's kernel; if nbgrader runs a
+        # test cell in that kernel, nbgrader_config.py failed to install the sandboxed pipeline
+        # and a score from here could be forged. Refuse, so the instructor sees it at once.
+        raise RuntimeError(
+            "nbgrader is autograding this notebook in the student's kernel, so "
+            "nbgrader_config.py did not install pendlab's sandboxed grader "
+            "(pendlab.grading.autograde.configure); fix the configuration and grade again"
+        )
     checks = checks_for(assignment)
     try:
         graded = checks[grade_id]
