@@ -36,12 +36,24 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest
 
-book: $(STAMP)
+# The execution cache and Sphinx's incremental build look only at each page's own source, but
+# the pages compute with pendlab and read exercises/: when those change, the next build starts
+# from an empty cache and re-reads every page, rather than publishing stale results.
+BOOK_INPUTS := $(wildcard pendlab/*.py pendlab/grading/*.py book/exercises/*.py exercises/*/*.ipynb)
+BOOK_INPUTS_STAMP := _build/.book-inputs
+
+$(BOOK_INPUTS_STAMP): $(BOOK_INPUTS)
+	@if [ -e $@ ]; then \
+		echo "pendlab or exercises/ changed since the last build: executing every page again"; \
+		rm -rf _build/.jupyter_cache _build/.doctrees _build/jupyter_execute; fi
+	@mkdir -p _build && touch $@
+
+book: $(STAMP) $(BOOK_INPUTS_STAMP)
 	$(BIN)/jupyter-book build book --config _config.yml --path-output . \
 		--warningiserror --nitpick --keep-going
 
 # The same pages and execution cache as `make book`, typeset by xelatex.
-pdf: $(STAMP)
+pdf: $(STAMP) $(BOOK_INPUTS_STAMP)
 	$(BIN)/jupyter-book build book --config _config.yml --path-output . --builder pdflatex \
 		--warningiserror --nitpick --keep-going
 
