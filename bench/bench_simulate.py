@@ -155,7 +155,7 @@ def per_start_loop(phis, omegas, rhs=rhs_model_saturated):
                 atol=ATOL,
                 events=EVENTS,
             )
-            caught[i, j] = sol.status == 0 and np.linalg.norm(sol.y[:, -1]) <= 0.05
+            caught[i, j] = sol.status == 0 and pendlab.caught(sol.y)
     return caught
 
 

@@ -5,8 +5,10 @@ the autograded exercises compute with. State x = (r, v, φ, ω), φ from the upw
 clockwise positive; input u = F; state feedback u = −K x.
 """
 
+from .criteria import catch_outcome, caught
 from .feedback import as_gain, closed_loop_poles, saturate
 from .model import dynamics, energy, equilibrium, f, g, linearize, nlsys
+from .noise import noise_sequences
 from .observer import kalman_gain, luenberger_gain
 from .params import PRESETS, Params, as_params
 from .simulate import Simulation  # binds pendlab.simulate to the module, not the function
@@ -17,6 +19,8 @@ __all__ = [
     "Simulation",
     "as_gain",
     "as_params",
+    "catch_outcome",
+    "caught",
     "closed_loop_poles",
     "dynamics",
     "energy",
@@ -27,6 +31,7 @@ __all__ = [
     "linearize",
     "luenberger_gain",
     "nlsys",
+    "noise_sequences",
     "saturate",
 ]
 

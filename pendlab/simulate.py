@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import integrate
 
-from . import model
+from . import criteria, model
 from .feedback import as_gain, check_u_max
 from .observer import LuenbergerObserver, as_observer
 from .params import Params, as_params
@@ -133,6 +133,8 @@ class SimulationBatch:
         The time each trace left the bounded region [s]; NaN for those that did not.
     ``x_final``, shape (4, N)
         Each trace's last state (at t_final, or where it diverged).
+    ``peak``, shape (4, N)
+        Each trace's largest |r|, |v|, |φ|, |ω| over the run (up to where it diverged).
     ``params``, ``u_max``, ``message``
         The parameters, the saturation limit [N] or None, and a summary in words.
     """
@@ -143,6 +145,7 @@ class SimulationBatch:
     status: NDArray[np.str_]
     t_diverged: NDArray[np.float64]
     x_final: NDArray[np.float64]
+    peak: NDArray[np.float64]
     params: Params
     u_max: float | None = None
     message: str = field(default="")
@@ -152,9 +155,20 @@ class SimulationBatch:
         """Per trace, whether it left the bounded region."""
         return self.status == "diverged"
 
-    def stabilised(self, tol: float = 0.05) -> NDArray[np.bool_]:
-        """Per trace: never diverged and ‖x(t_final) − x*‖₂ ≤ tol at the upright x* = 0."""
-        return ~self.diverged & (np.linalg.norm(self.x_final, axis=0) <= tol)
+    def outcomes(self, track: float | None = None) -> NDArray[np.str_]:
+        """Per trace, how it ended: :func:`pendlab.criteria.catch_outcome`'s outcomes."""
+        return criteria.outcomes(
+            self.peak[2],
+            self.peak[0],
+            self.x_final[2],
+            self.x_final[3],
+            diverged=self.diverged,
+            track=track,
+        )
+
+    def caught(self, track: float | None = None) -> NDArray[np.bool_]:
+        """Per trace, whether it caught the rod, in the sense of :mod:`pendlab.criteria`."""
+        return self.outcomes(track) == "caught"
 
 
 # --------------------------------------------------------------------------------------------
@@ -885,6 +899,7 @@ def _batch(p, X0, t_final, law, u_max, dt, limits: _Limits, record_every: int | 
     X = X0.copy()
     active = np.arange(N)
     x_final = X0.copy()
+    peak = np.abs(X0)
     t_div = np.full(N, np.nan)
     lim = np.array([limits.r_max, limits.v_max, np.inf, limits.omega_max])[:, None]
     record = record_every is not None
@@ -913,7 +928,9 @@ def _batch(p, X0, t_final, law, u_max, dt, limits: _Limits, record_every: int | 
         X4 = X + h * k3
         k4 = _batch_rhs(c, X4, command(t + h, X4))
         X = X + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        ok = np.all(np.abs(X) <= lim, axis=0)  # False for NaN too
+        size = np.abs(X)
+        ok = np.all(size <= lim, axis=0)  # False for NaN too
+        peak[:, active[ok]] = np.maximum(peak[:, active[ok]], size[:, ok])
         if not ok.all():
             gone = ~ok
             t_div[active[gone]] = t + h
@@ -926,7 +943,7 @@ def _batch(p, X0, t_final, law, u_max, dt, limits: _Limits, record_every: int | 
     x_final[:, active] = X
     if not record:
         t_out = x_out = u_out = None
-    return t_out, x_out, u_out, x_final, t_div
+    return t_out, x_out, u_out, x_final, peak, t_div
 
 
 def _batch_states(X0) -> NDArray[np.float64]:
@@ -1005,11 +1022,11 @@ def simulate_many(
     limits = _Limits(
         _positive("r_max", r_max), _positive("v_max", v_max), _positive("omega_max", omega_max), 0
     )
-    t, x, u, x_final, t_div = _batch(p, X0, t_final, law, u_max, dt, limits, record_every)
+    t, x, u, x_final, peak, t_div = _batch(p, X0, t_final, law, u_max, dt, limits, record_every)
     diverged = np.isfinite(t_div)
     status = np.where(diverged, "diverged", "ok")
     message = f"{int(diverged.sum())} of {diverged.size} traces diverged"
-    return SimulationBatch(t, x, u, status, t_div, x_final, p, u_max, message)
+    return SimulationBatch(t, x, u, status, t_div, x_final, peak, p, u_max, message)
 
 
 def region_of_attraction(
@@ -1018,25 +1035,21 @@ def region_of_attraction(
     phi0: ArrayLike,
     omega0: ArrayLike,
     u_max: float | None = None,
-    t_final: float = 10.0,
+    t_final: float = criteria.CATCH_HORIZON,
     *,
-    tol: float = 0.05,
+    track: float | None = None,
     dt: float = 0.01,
     r_max: float = 100.0,
     v_max: float = 100.0,
     omega_max: float = 100.0,
 ) -> NDArray[np.bool_]:
-    """Which starts (φ0, ω0) with the cart at rest at r = 0 the feedback u = −K x stabilises.
+    """Which starts (φ0, ω0), cart at rest at r = 0, the feedback u = −K x catches by t_final.
 
-    A start is **stabilised** when its nonlinear closed-loop trajectory never leaves the
-    bounded region (as in :func:`simulate`) and ends within the ball ‖x(t_final) − x*‖₂ ≤ tol
-    of the upright equilibrium x* = 0. The angle is not wrapped: a rod that swings over and
-    comes up at φ = 2π is not back at x* for the law u = −K x. All starts are integrated at
-    once (:func:`simulate_many`: RK4, step `dt`).
-
-    A closed loop with a slow mode needs a `t_final` long enough for it: LQR with Q = I, R = 1
-    on presets B and C has a cart mode near −0.1 1/s, so after 10 s hardly any start is within
-    the ball yet.
+    A finite-horizon slice of the region of attraction at r0 = v0 = 0: a start counts when its
+    nonlinear closed-loop run **catches** the rod in the one sense the course uses
+    (:mod:`pendlab.criteria`): the rod never falls, the cart stays on the track (when `track` is
+    given), and at `t_final` the rod is upright and still. All starts are integrated at once
+    (:func:`simulate_many`: RK4, step `dt`); a run that leaves the bounded region is not caught.
 
     Parameters
     ----------
@@ -1050,10 +1063,10 @@ def region_of_attraction(
         Initial angular velocities [rad/s].
     u_max : float, optional
         Saturation ``|u| ≤ u_max`` [N].
-    t_final : float, default 10.0
+    t_final : float, default :data:`pendlab.criteria.CATCH_HORIZON` (15 s)
         How long each start is simulated [s].
-    tol : float, default 0.05
-        Radius of the ball around x* at t_final.
+    track : float, optional
+        The track's length [m]: the cart must stay within ±track/2.
     dt : float, default 0.01
         The Runge–Kutta step [s].
     r_max, v_max, omega_max : float, default 100.0
@@ -1070,7 +1083,6 @@ def region_of_attraction(
     omega0 = np.asarray(omega0, dtype=float).reshape(-1)
     if phi0.size == 0 or omega0.size == 0:
         raise ValueError("phi0 and omega0 must each hold at least one value")
-    tol = _positive("tol", tol)
     law = ("gain", as_gain(K).ravel())
     u_max = check_u_max(u_max)
     t_final = _positive("t_final", t_final, unit=" (the end time in s)")
@@ -1083,6 +1095,8 @@ def region_of_attraction(
     X0[2] = PHI.ravel()
     X0[3] = OMEGA.ravel()
     X0 = _batch_states(X0)
-    _, _, _, x_final, t_div = _batch(p, X0, t_final, law, u_max, dt, limits, None)
-    ok = ~np.isfinite(t_div) & (np.linalg.norm(x_final, axis=0) <= tol)
-    return ok.reshape(PHI.shape)
+    _, _, _, x_final, peak, t_div = _batch(p, X0, t_final, law, u_max, dt, limits, None)
+    outcome = criteria.outcomes(
+        peak[2], peak[0], x_final[2], x_final[3], diverged=np.isfinite(t_div), track=track
+    )
+    return (outcome == "caught").reshape(PHI.shape)

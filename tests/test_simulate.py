@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pendlab
-from pendlab import model
+from pendlab import criteria, model
 from pendlab.simulate import (
     ControllerError,
     Simulation,
@@ -346,7 +346,8 @@ def test_simulate_many_freezes_diverged_traces():
     assert 0.0 < batch.t_diverged[1] < 10.0
     assert np.isnan(batch.t_diverged[0])
     assert np.all(np.isnan(batch.x[:, 1, -1]))
-    np.testing.assert_array_equal(batch.stabilised(), [True, False])
+    np.testing.assert_array_equal(batch.caught(), [True, False])
+    np.testing.assert_array_equal(batch.outcomes(), ["caught", "diverged"])
 
 
 def test_region_of_attraction_agrees_with_per_point_simulate():
@@ -361,7 +362,7 @@ def test_region_of_attraction_agrees_with_per_point_simulate():
     for i, phi in enumerate(phi0):
         for j, omega in enumerate(omega0):
             sim = simulate("A", [0.0, 0.0, phi, omega], 10.0, K=K, u_max=5.0)
-            caught = sim.status == "ok" and np.linalg.norm(sim.x[:, -1]) <= 0.05
+            caught = sim.status == "ok" and criteria.caught(sim.x)
             assert roa[i, j] == caught, (phi, omega, sim.message)
 
 
@@ -476,7 +477,7 @@ def test_region_of_attraction_agrees_on_the_hard_preset_c():
     for i, phi in enumerate(phi0):
         for j, omega in enumerate(omega0):
             sim = simulate("C", [0.0, 0.0, phi, omega], 10.0, K=K)
-            caught = sim.status == "ok" and np.linalg.norm(sim.x[:, -1]) <= 0.05
+            caught = sim.status == "ok" and criteria.caught(sim.x)
             assert roa[i, j] == caught, (phi, omega, sim.message)
 
 
