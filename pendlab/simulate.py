@@ -19,7 +19,10 @@ The signal path, block by block::
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from numbers import Real
 
@@ -36,9 +39,11 @@ __all__ = [
     "ControllerError",
     "Simulation",
     "SimulationBatch",
+    "SimulationWithheld",
     "region_of_attraction",
     "simulate",
     "simulate_many",
+    "withheld",
 ]
 
 _METHODS = {
@@ -50,6 +55,36 @@ _METHODS = {
     "LSODA": integrate.LSODA,
 }
 _C = model.OUTPUT_MATRIX
+
+
+class SimulationWithheld(RuntimeError):
+    """pendlab's simulation functions are withheld: an exercise asks for the loop to be built."""
+
+
+_withheld: contextvars.ContextVar[str | None] = contextvars.ContextVar(
+    "pendlab_simulation_withheld", default=None
+)
+
+
+@contextlib.contextmanager
+def withheld(message: str | None) -> Iterator[None]:
+    """Withhold :func:`simulate`, :func:`simulate_many` and :func:`region_of_attraction` for the
+    duration of the block: each raises :class:`SimulationWithheld` with `message`.
+
+    The exercises' checks use it while they call a function that the exercise asks the student
+    to build with python-control or ``solve_ivp``. ``None`` withholds nothing.
+    """
+    token = _withheld.set(message if message is not None else _withheld.get())
+    try:
+        yield
+    finally:
+        _withheld.reset(token)
+
+
+def _available(name: str) -> None:
+    message = _withheld.get()
+    if message is not None:
+        raise SimulationWithheld(f"pendlab.simulate.{name} is not available here: {message}")
 
 
 class ControllerError(RuntimeError):
@@ -638,6 +673,7 @@ def simulate(
     >>> sim.status, bool(abs(sim.x[2, -1]) < 1e-3)
     ('ok', True)
     """
+    _available("simulate")
     p = as_params(p)
     x0 = _state0(x0)
     t_final = _positive("t_final", t_final, unit=" (the end time in s)")
@@ -1011,6 +1047,7 @@ def simulate_many(
     SimulationBatch
         ``x`` of shape (4, N, T), ``u`` (N, T), per-trace ``status`` and ``t_diverged``.
     """
+    _available("simulate_many")
     p = as_params(p)
     X0 = _batch_states(X0)
     t_final = _positive("t_final", t_final, unit=" (the end time in s)")
@@ -1078,6 +1115,7 @@ def region_of_attraction(
         ``roa[i, j]`` for the start (0, 0, phi0[i], omega0[j]): rows follow φ0, columns ω0
         (``numpy.meshgrid(..., indexing="ij")``).
     """
+    _available("region_of_attraction")
     p = as_params(p)
     phi0 = np.asarray(phi0, dtype=float).reshape(-1)
     omega0 = np.asarray(omega0, dtype=float).reshape(-1)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import importlib
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,9 +54,38 @@ class Answers:
     name is missing, so a student who skipped a cell learns what to run.
     """
 
-    def __init__(self, namespace: Mapping[str, Any], names: tuple[str, ...]):
+    def __init__(self, namespace: Mapping[str, Any], names: tuple[str, ...], assignment: str = ""):
         self._namespace = namespace
         self._names = names
+        self.assignment = assignment
+
+    def call(self, name: str, *args: Any) -> Any:
+        """Call the student's function `name` as the check of that one function must.
+
+        The grader's versions of the assignment's other graded functions are bound in the
+        student's namespace for the call (a mistake in one costs only its own points), and
+        where `name` builds a loop pendlab's simulation functions are withheld
+        (:mod:`pendlab.grading.reference`). In the sandboxed grader the namespace does both in
+        the confined child; in the student's kernel they happen here.
+        """
+        from . import reference  # the references import the model; base stays light
+
+        function = self[name]
+        if not callable(function):
+            raise CheckFailed(
+                f"`{name}` should be a function; your notebook defines it as a "
+                f"{type(function).__name__}"
+            )
+        others = reference.others(self.assignment, name)
+        message = reference.loop_message(self.assignment, name)
+        remote = getattr(self._namespace, "call_bound", None)
+        if remote is not None:
+            return remote(name, args, assignment=self.assignment, bind=others, withhold=message)
+        from ..simulate import withheld
+
+        bindable = self._namespace if isinstance(self._namespace, MutableMapping) else {}
+        with reference.bound(bindable, self.assignment, others), withheld(message):
+            return function(*args)
 
     def __getitem__(self, name: str) -> Any:
         if name not in self._names:
@@ -106,7 +135,7 @@ class GradedCheck:
 
     def run(self, namespace: Mapping[str, Any], *, hidden: bool = False) -> None:
         """Run the check against a namespace; raise :class:`CheckFailed` if it fails."""
-        self.check(Answers(namespace, self.names), hidden)
+        self.check(Answers(namespace, self.names, self.assignment), hidden)
 
 
 _REGISTRY: dict[str, dict[str, GradedCheck]] = {}

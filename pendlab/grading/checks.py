@@ -107,7 +107,7 @@ def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
             f"{type(function).__name__}"
         )
     try:
-        return function(*args)
+        return answers.call(name, *args)
     except CheckFailed:
         raise
     except NotImplementedError:
@@ -116,9 +116,17 @@ def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
             "cell with your code, then run that cell"
         ) from None
     except Exception as error:
+        if type(error).__name__ in _GRADER_RULES:
+            # The rule the student met is the whole message; it must not be cut short.
+            raise CheckFailed(f"`{name}`{where} raised {type(error).__name__}: {error}") from None
         raise CheckFailed(
             f"`{name}`{where} raised {type(error).__name__}: {_short(error)}"
         ) from None
+
+
+#: Errors that state a rule of the exercise rather than a bug: pendlab's simulation withheld
+#: while a loop is graded, the grader's versions refusing to stand in for an answer.
+_GRADER_RULES = ("SimulationWithheld", "ReferenceUnavailable")
 
 
 def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> NDArray:

@@ -494,6 +494,21 @@ class _Namespace(Mapping[str, Any]):
     def __len__(self) -> int:
         return len(self._cache)
 
+    def call_bound(
+        self,
+        name: str,
+        args: Sequence[Any],
+        *,
+        assignment: str,
+        bind: Sequence[str],
+        withhold: str | None,
+    ) -> Any:
+        """Call ``name`` in the child with the grader's versions of `bind` in its namespace
+        and, if `withhold` is given, pendlab's simulation withheld with that message."""
+        return self._sandbox.call(
+            name, *args, _rules={"assignment": assignment, "bind": list(bind), "withhold": withhold}
+        )
+
 
 class Sandbox:
     """A confined child interpreter holding one submission's answer cells.
@@ -630,14 +645,20 @@ class Sandbox:
             return _Unsupported(str(reply.get("type", "object")))
         raise _error_class("ProtocolError")("the child sent a malformed reply")
 
-    def call(self, name: str, *args: Any, **kwargs: Any) -> Any:
-        """Call the submission's function ``name`` in the child; return its decoded result."""
+    def call(self, name: str, *args: Any, _rules: dict | None = None, **kwargs: Any) -> Any:
+        """Call the submission's function ``name`` in the child; return its decoded result.
+
+        ``_rules`` (from :meth:`_Namespace.call_bound`) names the assignment, the graded
+        functions to replace by the grader's versions and the message that withholds pendlab's
+        simulation for the call.
+        """
         try:
             payload = {
                 "op": "call",
                 "name": name,
                 "args": encode(list(args)),
                 "kwargs": encode(dict(kwargs)),
+                "rules": encode(_rules or {}),
             }
         except TypeError as error:
             raise TypeError(f"only plain data can be passed to student code: {error}") from None
@@ -1064,14 +1085,24 @@ def _child(workdir: str) -> None:  # pragma: no cover - runs in the child proces
             return {"kind": "unsupported", "type": type(value).__name__}
 
     def call(request: dict) -> dict:
+        from pendlab.grading import reference
+        from pendlab.simulate import withheld
+
         function = namespace.get(request.get("name"))
         args = decode(request.get("args"))
         kwargs = decode(request.get("kwargs"))
+        rules = decode(request.get("rules")) or {}
+        bind = [str(name) for name in rules.get("bind") or []]
+        message = rules.get("withhold")
         with contextlib.redirect_stdout(_Capped()), contextlib.redirect_stderr(_Capped()):
             try:
                 if not callable(function):
                     raise TypeError(f"{request.get('name')} is not callable")
-                value = function(*args, **kwargs)
+                with (
+                    reference.bound(namespace, str(rules.get("assignment", "")), bind),
+                    withheld(message if isinstance(message, str) else None),
+                ):
+                    value = function(*args, **kwargs)
             except BaseException as exc:
                 return {"error": {"ename": type(exc).__name__, "evalue": str(exc)[:2000]}}
         try:

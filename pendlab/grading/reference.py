@@ -1,0 +1,312 @@
+"""The grader's own versions of the functions the exercises ask for, and how they are bound.
+
+A check grades one function. Where that function calls another graded function of the
+student's — exercise 1's simulation calls ``invpend``, exercise 4's ``largest_angle`` calls
+``simulate_saturated`` — the check runs with the grader's version of the other function bound
+in the student's namespace (:func:`bound`), so that one mistake costs only its own points.
+
+These versions work only while they are bound for a check: called directly, from a student's
+own code, they refuse (:class:`ReferenceUnavailable`), so that they cannot stand in for the
+student's answer. And while a check calls a function that builds a loop, pendlab's simulation
+functions are withheld (:func:`pendlab.simulate.withheld`): the exercise asks for the loop to be
+built with python-control or ``solve_ivp``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import contextvars
+import functools
+from collections.abc import Callable, Iterator, MutableMapping, Sequence
+from typing import Any
+
+import control
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .. import criteria
+from ..model import dynamics, linearize
+
+__all__ = [
+    "LOOP_FUNCTIONS",
+    "REFERENCES",
+    "ReferenceUnavailable",
+    "bound",
+    "loop_message",
+]
+
+_active: contextvars.ContextVar[frozenset[str]] = contextvars.ContextVar(
+    "pendlab_bound_references", default=frozenset()
+)
+
+
+class ReferenceUnavailable(RuntimeError):
+    """The grader's version of a function was called outside the check that binds it."""
+
+
+def _reference(name: str) -> Callable[[Callable], Callable]:
+    def wrap(function: Callable) -> Callable:
+        @functools.wraps(function)
+        def guarded(*args: Any, **kwargs: Any) -> Any:
+            if name not in _active.get():
+                raise ReferenceUnavailable(
+                    f"pendlab.grading.reference.{name} is the grader's version of `{name}`, "
+                    "used only while another of your functions is graded — write your own"
+                )
+            return function(*args, **kwargs)
+
+        return guarded
+
+    return wrap
+
+
+def _upright(p):
+    sys = linearize(p, "upright")
+    return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+
+
+def _gain(K) -> np.ndarray:
+    return np.asarray(K, dtype=float).reshape(1, 4)
+
+
+# --- exercise 1 ----------------------------------------------------------------------------
+
+
+@_reference("invpend")
+def invpend(x, u, p):
+    """ẋ = f(x) + g(x)u, equation (11)."""
+    return dynamics(np.asarray(x, dtype=float), float(np.asarray(u).item()), p)
+
+
+@_reference("simulate_open_loop")
+def simulate_open_loop(p, x0, t):
+    """The unforced nonlinear model from x0 at the times t, (4, len(t))."""
+    solution = solve_ivp(
+        lambda _t, x: dynamics(x, 0.0, p), (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-8
+    )
+    return solution.y
+
+
+# --- exercises 2 and 3 -----------------------------------------------------------------------
+
+
+@_reference("place_gain")
+def place_gain(p, poles):
+    """K with eig(A − BK) = poles, upright linearisation."""
+    A, B, _ = _upright(p)
+    return control.place(A, B, poles)
+
+
+@_reference("lqr_gain")
+def lqr_gain(p, Q, R):
+    """The LQR gain for Q, R, upright linearisation."""
+    A, B, _ = _upright(p)
+    return control.lqr(A, B, Q, R)[0]
+
+
+@_reference("simulate_feedback")
+def simulate_feedback(p, K, x0, t):
+    """The nonlinear loop u = −K x from x0 at the times t, (4, len(t))."""
+    K = _gain(K)
+    solution = solve_ivp(
+        lambda _t, x: dynamics(x, -(K @ x).item(), p),
+        (t[0], t[-1]),
+        x0,
+        t_eval=t,
+        rtol=1e-8,
+        atol=1e-8,
+    )
+    return solution.y
+
+
+@_reference("catching_gain")
+def catching_gain(p):
+    """A gain that catches the rod of exercise 3's task: LQR with Q = I, R = 1."""
+    A, B, _ = _upright(p)
+    return control.lqr(A, B, np.eye(4), 1.0)[0]
+
+
+# --- exercise 4 ----------------------------------------------------------------------------
+
+
+@_reference("simulate_saturated")
+def simulate_saturated(p, K, x0, u_max, t):
+    """The nonlinear loop u = sat(−K x) from x0 at the times t: (X, U)."""
+    K = _gain(K)
+
+    def force(x):
+        return np.clip(-(K @ x), -u_max, u_max)
+
+    solution = solve_ivp(
+        lambda _t, x: dynamics(x, force(x).item(), p),
+        (t[0], t[-1]),
+        x0,
+        t_eval=t,
+        rtol=1e-8,
+        atol=1e-10,
+    )
+    return solution.y, force(solution.y)[0]
+
+
+@_reference("largest_angle")
+def largest_angle(p, K, u_max):
+    """The lower end of the final bisection interval of the largest caught start angle."""
+    t = np.linspace(0.0, criteria.CATCH_HORIZON, 301)
+    low, high = 0.0, np.pi / 2
+    while high - low > 1e-3:
+        middle = 0.5 * (low + high)
+        X, _ = simulate_saturated.__wrapped__(p, K, np.array([0.0, 0.0, middle, 0.0]), u_max, t)
+        if X.shape[1] == t.size and criteria.caught(X):
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+# --- exercise 5 ----------------------------------------------------------------------------
+
+
+@_reference("observability_matrix")
+def observability_matrix(p):
+    """[C; CA; CA²; CA³] of the upright linearisation."""
+    A, _, C = _upright(p)
+    return control.obsv(A, C)
+
+
+@_reference("observer_gain")
+def observer_gain(p, poles):
+    """L with eig(A − LC) = poles."""
+    A, _, C = _upright(p)
+    return control.place(A.T, C.T, poles).T
+
+
+@_reference("observer_poles")
+def observer_poles(controller_poles):
+    """Four observer poles left of every controller pole."""
+    fastest = float(np.min(np.real(controller_poles)))
+    return [3 * fastest - k for k in range(4)]
+
+
+# --- exercise 6 ----------------------------------------------------------------------------
+
+
+@_reference("output_feedback_gains")
+def output_feedback_gains(p):
+    """K placed at {−1, −2, −3, −4}, L at {−5, −6, −7, −8}."""
+    A, B, C = _upright(p)
+    return control.place(A, B, [-1, -2, -3, -4]), control.place(A.T, C.T, [-5, -6, -7, -8]).T
+
+
+def observed_loop(p, K, L, x0, t, w, eta, *, rtol=1e-9, atol=1e-11):
+    """The observed loop of exercise 6 on the nonlinear plant, noise interpolated on t.
+
+    y = C x + η, u = −K x̂ + w on the plant, the observer fed y and the commanded −K x̂;
+    x̂(0) = 0. Returns (X, Xhat, U) at the times t, or shorter arrays if the run failed.
+    """
+    A, B, C = _upright(p)
+    K = _gain(K)
+    L = np.asarray(L, dtype=float).reshape(4, 2)
+    t = np.asarray(t, dtype=float)
+    w = np.asarray(w, dtype=float).reshape(-1)
+    eta = np.asarray(eta, dtype=float).reshape(2, -1)
+
+    def rhs(time, z):
+        x, xhat = z[:4], z[4:]
+        command = -(K @ xhat).item()
+        y = C @ x + np.array([np.interp(time, t, eta[0]), np.interp(time, t, eta[1])])
+        xhat_dot = A @ xhat + B[:, 0] * command + L @ (y - C @ xhat)
+        return np.concatenate([dynamics(x, command + np.interp(time, t, w), p), xhat_dot])
+
+    z0 = np.concatenate([np.asarray(x0, dtype=float), np.zeros(4)])
+    solution = solve_ivp(rhs, (t[0], t[-1]), z0, t_eval=t, rtol=rtol, atol=atol, method="DOP853")
+    X, Xhat = solution.y[:4], solution.y[4:]
+    U = -(K @ Xhat)[0] + w[: Xhat.shape[1]]
+    return X, Xhat, U
+
+
+@_reference("simulate_output_feedback")
+def simulate_output_feedback(p, K, L, x0, t, w, eta):
+    """Exercise 6's observed loop with the noise sequences w (N,) and η (2, N)."""
+    return observed_loop(p, K, L, x0, t, w, eta, rtol=1e-8, atol=1e-10)
+
+
+@_reference("kalman_gain")
+def kalman_gain(p, QN, RN):
+    """The steady-state Kalman gain for actuator-noise intensity QN and sensor intensity RN."""
+    A, B, C = _upright(p)
+    return control.lqe(A, B, C, QN, RN)[0]
+
+
+#: The grader's version of every graded function, per assignment.
+REFERENCES: dict[str, dict[str, Callable]] = {
+    "01-nonlinear-model": {"invpend": invpend, "simulate_open_loop": simulate_open_loop},
+    "02-state-feedback": {"place_gain": place_gain, "lqr_gain": lqr_gain},
+    "03-feedback-on-nonlinear": {
+        "place_gain": place_gain,
+        "lqr_gain": lqr_gain,
+        "simulate_feedback": simulate_feedback,
+        "catching_gain": catching_gain,
+    },
+    "04-saturation": {"simulate_saturated": simulate_saturated, "largest_angle": largest_angle},
+    "05-observer": {
+        "observability_matrix": observability_matrix,
+        "observer_gain": observer_gain,
+        "observer_poles": observer_poles,
+    },
+    "06-output-feedback": {
+        "output_feedback_gains": output_feedback_gains,
+        "simulate_output_feedback": simulate_output_feedback,
+        "kalman_gain": kalman_gain,
+    },
+}
+
+#: The functions that build a loop: pendlab's simulation is withheld while they are checked.
+LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
+    "01-nonlinear-model": frozenset({"simulate_open_loop"}),
+    "03-feedback-on-nonlinear": frozenset({"simulate_feedback"}),
+    "04-saturation": frozenset({"simulate_saturated", "largest_angle"}),
+    "06-output-feedback": frozenset({"simulate_output_feedback"}),
+}
+
+
+def loop_message(assignment: str, name: str) -> str | None:
+    """What pendlab's simulation functions say while `name` of `assignment` is checked, or None
+    if they stay available."""
+    if name not in LOOP_FUNCTIONS.get(assignment, ()):
+        return None
+    return (
+        f"exercise {int(assignment[:2])} asks you to build this loop yourself, with "
+        "python-control (control.nlsys blocks joined by control.interconnect, run by "
+        "control.input_output_response) or with scipy.integrate.solve_ivp"
+    )
+
+
+def others(assignment: str, name: str) -> tuple[str, ...]:
+    """The graded functions of `assignment` other than `name`: bound while `name` is checked."""
+    return tuple(other for other in REFERENCES.get(assignment, {}) if other != name)
+
+
+@contextlib.contextmanager
+def bound(
+    namespace: MutableMapping[str, Any], assignment: str, names: Sequence[str]
+) -> Iterator[None]:
+    """Bind the grader's versions of `names` in `namespace` for the duration of the block.
+
+    The namespace's own entries are put back afterwards (or removed, if it had none).
+    """
+    references = REFERENCES.get(assignment, {})
+    names = [name for name in names if name in references]
+    missing = object()
+    saved = {name: namespace.get(name, missing) for name in names}
+    token = _active.set(_active.get() | frozenset(names))
+    try:
+        for name in names:
+            namespace[name] = references[name]
+        yield
+    finally:
+        _active.reset(token)
+        for name, value in saved.items():
+            if value is missing:
+                namespace.pop(name, None)
+            else:
+                namespace[name] = value
