@@ -2,12 +2,13 @@
 
 The loop is the one of the book's chapters 5 and 8: the linearised plant ẋ = A x + B u of
 (9)/(14) (or its sampled twin x_{k+1} = Φ x_k + Γ u_k) under state feedback u = −K x. Broken at
-the plant input, it has the loop transfer function L(s) = K (sI − A)⁻¹ B, and the closed loop
-is stable when 1 + L never vanishes in the right half-plane (outside the unit circle). This
-module computes what a control engineer reads off that loop — gain and phase margins, the
-smallest return difference min |1 + L| (the inverse of the sensitivity peak Ms), the limit a
-right-half-plane zero sets on Ms — and two design helpers of the same chapters: Bryson's rule
-for LQR weights and the reference feedforward gain N̄.
+the plant input, it has the loop transfer function H(s) = K (sI − A)⁻¹ B (the course keeps L
+for the observer gain), and the closed loop is stable when 1 + H never vanishes in the right
+half-plane (outside the unit circle). This module computes what a control engineer reads off
+that loop — gain and phase margins, the smallest return difference ``min |1 + H|`` (the
+inverse of the sensitivity peak Ms), the limit a right-half-plane zero sets on Ms — and two
+design helpers of the same chapters: Bryson's rule for LQR weights and the reference
+feedforward gain N̄.
 """
 
 from __future__ import annotations
@@ -58,11 +59,11 @@ def _sample_time(dt) -> float:
 
 
 def loop_transfer(A: ArrayLike, B: ArrayLike, K: ArrayLike, dt: float | None = None):
-    """The loop transfer function at the plant input, L = K (sI − A)⁻¹ B.
+    """The loop transfer function at the plant input, H = K (sI − A)⁻¹ B.
 
     Cutting the loop u = −K x at the plant input and injecting a signal there, the signal comes
-    back as −L times itself. For the linearised pendulum (14) and a gain of chapter 5 the
-    closed loop A − B K is stable exactly when the Nyquist curve of L encircles −1 once
+    back as −H times itself. For the linearised pendulum (14) and a gain of chapter 5 the
+    closed loop A − B K is stable exactly when the Nyquist curve of H encircles −1 once
     counter-clockwise (A has one eigenvalue in the right half-plane).
 
     Parameters
@@ -79,7 +80,7 @@ def loop_transfer(A: ArrayLike, B: ArrayLike, K: ArrayLike, dt: float | None = N
     Returns
     -------
     control.StateSpace
-        L with the input "u_in" (the injected force) and the output "u_out" (what K returns).
+        H with the input "u_in" (the injected force) and the output "u_out" (what K returns).
 
     Raises
     ------
@@ -90,11 +91,11 @@ def loop_transfer(A: ArrayLike, B: ArrayLike, K: ArrayLike, dt: float | None = N
 
     A, B, K = _matrices(A, B, K)
     dt = _sample_time(dt)
-    return control.ss(A, B, K, 0.0, dt, inputs=["u_in"], outputs=["u_out"], name="L")
+    return control.ss(A, B, K, 0.0, dt, inputs=["u_in"], outputs=["u_out"], name="H")
 
 
 def _frequency_response(A, B, K, dt, w):
-    """L at s = jω (continuous) or z = e^{jωdt} (discrete), for an array of ω."""
+    """H at s = jω (continuous) or z = e^{jωdt} (discrete), for an array of ω."""
     points = np.exp(1j * w * dt) if dt else 1j * w
     n = A.shape[0]
     return np.array([(K @ np.linalg.solve(s * np.eye(n) - A, B))[0, 0] for s in points])
@@ -109,7 +110,7 @@ def _grid(A, dt, points):
 
 @dataclass(frozen=True)
 class LoopMargins:
-    """Stability margins of the loop L = K(sI − A)⁻¹B, see :func:`loop_margins`.
+    """Stability margins of the loop H = K(sI − A)⁻¹B, see :func:`loop_margins`.
 
     Attributes
     ----------
@@ -117,14 +118,14 @@ class LoopMargins:
         The closed loop A − k B K is stable for gain_lower < k < gain_upper (the loop gain
         scaled by k); gain_upper is ``inf`` when no increase destabilises it.
     phase_margin : float
-        The smallest phase lag [deg] that, inserted at a gain crossover |L| = 1, destabilises
-        the loop; ``inf`` when |L| never equals 1.
+        The smallest phase lag [deg] that, inserted at a gain crossover ``|H| = 1``, destabilises
+        the loop; ``inf`` when ``|H|`` never equals 1.
     crossover : float
         The gain-crossover frequency of that phase margin [rad/s]; ``nan`` without one.
     return_difference : float
-        min over frequency of |1 + L|, the distance of the Nyquist curve from −1.
+        ``min |1 + H|`` over frequency, the distance of the Nyquist curve from −1.
     sensitivity_peak : float
-        Ms = 1 / return_difference, the peak of |S| = |1/(1 + L)|.
+        Ms = 1 / return_difference, the peak of ``|S| = |1/(1 + H)|``.
     """
 
     gain_lower: float
@@ -138,14 +139,14 @@ class LoopMargins:
 def loop_margins(
     A: ArrayLike, B: ArrayLike, K: ArrayLike, dt: float | None = None, *, points: int = 4000
 ) -> LoopMargins:
-    """Gain and phase margins and min |1 + L| of the state-feedback loop at the plant input.
+    """Gain and phase margins and ``min |1 + H|`` of the state-feedback loop at the plant input.
 
-    The margins are those of L = K(sI − A)⁻¹B (:func:`loop_transfer`), found on a frequency grid
-    and refined by root finding: the gain margins from the phase crossovers (Im L = 0, where
-    1 + k L = 0 for the real k = −1/L), the phase margin from the gain crossovers (|L| = 1), and
-    the return difference by minimising |1 + L|. Unlike ``control.margin``, both gain margins
-    are returned: a loop around an unstable plant such as the upright pendulum has a lower one,
-    and may have an upper one too.
+    The margins are those of H = K(sI − A)⁻¹B (:func:`loop_transfer`), found on a frequency grid
+    and refined by root finding: the gain margins from the phase crossovers (Im H = 0, where
+    1 + k H = 0 for the real k = −1/H), the phase margin from the gain crossovers (``|H| = 1``),
+    and the return difference by minimising ``|1 + H|``. Unlike ``control.margin``, both gain
+    margins are returned: a loop around an unstable plant such as the upright pendulum has a
+    lower one, and may have an upper one too.
 
     Parameters
     ----------
@@ -217,7 +218,7 @@ def loop_margins(
 
 
 def sensitivity_peak_bound(pole: float, zero: float) -> float:
-    """The least sensitivity peak Ms of any stabilising controller: (p + z)/|p − z|.
+    """The least sensitivity peak Ms of any stabilising controller, ``(p + z)/|p − z|``.
 
     A plant with a real unstable pole p > 0 and a real zero z > 0 in the right half-plane
     (both measured by the same output) forces, for every controller that stabilises it,
