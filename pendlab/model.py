@@ -8,6 +8,9 @@ numpy, vectorised over columns, so that a batch of states costs one call.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -121,6 +124,47 @@ def g(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     return np.stack([zero, 4.0 / q, zero, -3.0 * cos_phi / (p.l * q)])
 
 
+@functools.lru_cache(maxsize=128)
+def coefficients(p: Params) -> tuple[float, ...]:
+    """The constants of (11) for the plain-float kernel :func:`scalar_dynamics`, for one `p`.
+
+    (q0, q1, a1, a2, a3, b0, b1, b2, b3) with q = q0 − q1 cos²φ,
+    v̇ = (a1 sinφ ω² − a2 sinφ cosφ − a3 v + 4u)/q and
+    ω̇ = (b0/q)(−b1 sinφ cosφ ω² + b2 sinφ + b3 cosφ v − cosφ u).
+    """
+    total = p.M + p.m
+    return (
+        4.0 * total,
+        3.0 * p.m,
+        4.0 * p.m * p.l,
+        3.0 * p.m * p.g,
+        4.0 * p.b,
+        3.0 / p.l,
+        p.m * p.l,
+        total * p.g,
+        p.b,
+    )
+
+
+def scalar_dynamics(
+    c: tuple[float, ...], v: float, phi: float, omega: float, u: float
+) -> tuple[float, float, float, float]:
+    """ẋ = f(x) + g(x)u of (11) in plain floats, for the right-hand sides of integrators.
+
+    `c` is :func:`coefficients` of the parameters; the cart's position does not enter.
+    """
+    q0, q1, a1, a2, a3, b0, b1, b2, b3 = c
+    s = math.sin(phi)
+    co = math.cos(phi)
+    q = q0 - q1 * co * co
+    return (
+        v,
+        (a1 * s * omega * omega - a2 * s * co - a3 * v + 4.0 * u) / q,
+        omega,
+        b0 / q * (-b1 * s * co * omega * omega + b2 * s + b3 * co * v - co * u),
+    )
+
+
 def dynamics(x: ArrayLike, u: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """The nonlinear model ẋ = f(x) + g(x)u, equations (1) and (11).
 
@@ -146,6 +190,9 @@ def dynamics(x: ArrayLike, u: ArrayLike, p: Params | str) -> NDArray[np.float64]
     p = as_params(p)
     x = _state(x)
     u = _input(u, x)
+    if x.ndim == 1:  # one state: the plain-float kernel, several times faster than the arrays
+        _, v, phi, omega = x.tolist()
+        return np.array(scalar_dynamics(coefficients(p), v, phi, omega, u))
     return f(x, p) + g(x, p) * u
 
 

@@ -99,11 +99,16 @@ def test_vectorised_call_equals_column_by_column():
     U = RNG.uniform(-10, 10, 50)
     batch = model.dynamics(X, U, p)
     assert batch.shape == X.shape
+    # One state goes through the plain-float kernel, a batch through the array form of f and g:
+    # the two agree to rounding.
     columns = np.column_stack([model.dynamics(x, u, p) for x, u in zip(X.T, U, strict=True)])
-    np.testing.assert_array_equal(batch, columns)
+    np.testing.assert_allclose(batch, columns, rtol=1e-13, atol=1e-12)
     # A scalar input applies to every column.
-    np.testing.assert_array_equal(
-        model.dynamics(X, 2.5, p), np.column_stack([model.dynamics(x, 2.5, p) for x in X.T])
+    np.testing.assert_allclose(
+        model.dynamics(X, 2.5, p),
+        np.column_stack([model.dynamics(x, 2.5, p) for x in X.T]),
+        rtol=1e-13,
+        atol=1e-12,
     )
     assert model.f(X, p).shape == X.shape
     assert model.g(X, p).shape == X.shape
