@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 import os
 import sqlite3
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pendlab import Params
-from pendlab.grading import sandbox
+from pendlab.grading import confine, sandbox
 from pendlab.grading.sandbox import (
     Limits,
     ProtocolError,
@@ -19,7 +21,6 @@ from pendlab.grading.sandbox import (
     StudentError,
     decode,
     encode,
-    strip_magics,
 )
 
 FAST = Limits(cell_timeout=20.0, call_timeout=3.0, memory_bytes=2 * 1024**3)
@@ -86,15 +87,6 @@ def test_wire_format_rejects_malformed_messages(line):
         decode(sandbox._loads(line)["v"])
 
 
-def test_magics_and_shell_lines_become_harmless():
-    source = "%matplotlib inline\n!ls\nx = 1\n"
-    cleaned = strip_magics(source)
-    assert "x = 1" in cleaned
-    compile(cleaned, "<cell>", "exec")
-    assert strip_magics("%%bash\nrm -rf /\n") == ""
-    assert "y = 2" in strip_magics("%%time\ny = 2\n")
-
-
 @pytest.fixture
 def course(tmp_path, monkeypatch):
     """A course directory with solutions, a gradebook and another student's file; cwd is it."""
@@ -147,15 +139,9 @@ def report():
 """
 
 
-@pytest.mark.parametrize("as_root", [True, False], ids=["as-nobody", "in-user-namespace"])
-def test_student_code_cannot_read_solutions_gradebook_or_write_outside(
-    course, as_root, monkeypatch
-):
+def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
     import sys
 
-    if not as_root:
-        # The layout a grader without root gets: a user namespace, all capabilities dropped.
-        monkeypatch.setattr(sandbox.os, "geteuid", lambda: 1000)
     cells = [ATTACKS.format(course=str(course), prefix=sys.prefix)]
     with Sandbox(cells, limits=FAST, hidden_paths=[str(course)]) as box:
         assert box.cell_results[0].error is None, box.cell_results[0].error
@@ -273,19 +259,19 @@ def test_a_dead_child_fails_the_rest_of_the_check_fast():
 
 def test_fails_closed_when_confinement_is_unavailable(monkeypatch):
     monkeypatch.setattr(sandbox.shutil, "which", lambda *args, **kwargs: None)
-    with pytest.raises(SandboxUnavailable, match="unconfined"):
+    with pytest.raises(SandboxUnavailable, match=r"needs bubblewrap.*bubblewrap.*unconfined"):
         Sandbox(["x = 1"]).start()
 
 
 def test_refuses_to_run_when_a_hidden_path_is_visible(course, monkeypatch):
-    real_layout = sandbox._layout
+    real_layout = confine.layout
 
     def leaky_layout():
         layout = real_layout()
         layout.binds.append(str(course / "solutions"))
         return layout
 
-    monkeypatch.setattr(sandbox, "_layout", leaky_layout)
+    monkeypatch.setattr(confine, "layout", leaky_layout)
     box = Sandbox(["x = 1"], limits=FAST, hidden_paths=[str(course / "solutions")])
     with pytest.raises(SandboxUnavailable, match="not confined"):
         box.start()
@@ -337,3 +323,137 @@ def test_a_check_has_a_time_budget_for_all_its_calls():
         assert type(raised.value).__name__ == "TimeoutError"
         box.ensure_alive()
         assert box.namespace()["slow"]() == 1, "the next check has its own budget"
+
+
+def test_cells_run_as_in_jupyter_display_magics_underscore_await_and_plots():
+    cells = [
+        "%matplotlib inline\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
+        "display('shown first')\n"
+        "def double(x):\n    display(x)\n    return 2 * x\n",
+        "%%time\nsquare = 7 ** 2\nsquare",
+        "_ + 1",
+        "import asyncio\nawait asyncio.sleep(0)\nawaited = 'yes'",
+        "try:\n    import pendlab\nexcept ImportError:\n    !pip install pendlab\n",
+        "!echo from the shell\n",
+        "fig, ax = plt.subplots()\nax.plot([0, 1], [1, 0])\nplt.show()",
+        "%timeit -n1 -r1 double(1)\nfrom IPython.display import Markdown\nMarkdown('**bold**')",
+        "1 / 0",
+        "after_error = True",
+    ]
+    with Sandbox(cells, limits=FAST) as box:
+        results = box.cell_results
+        assert [r.error is None for r in results] == [True] * 8 + [False, True]
+        assert results[0].outputs[0]["data"]["text/plain"] == "'shown first'"
+        assert "Wall time" in results[1].outputs[0]["text"]
+        assert results[1].outputs[-1]["data"]["text/plain"] == "49"
+        assert results[2].outputs == [
+            {"output_type": "execute_result", "data": {"text/plain": "50"}}
+        ]
+        assert "from the shell" in results[5].outputs[0]["text"]
+        assert any("image/png" in o.get("data", {}) for o in results[6].outputs), results[6]
+        assert results[7].outputs[-1]["data"]["text/markdown"] == "**bold**"
+        assert results[8].error["ename"] == "ZeroDivisionError"
+        assert "1 / 0" in results[8].error["traceback"][0]
+        ns = box.namespace()
+        assert ns["double"](21) == 42
+        assert ns["awaited"] == "yes"
+        assert ns["after_error"] is True
+
+
+def test_the_child_imports_the_graders_own_pendlab():
+    with Sandbox(
+        ["import pendlab, os\ndef where():\n    return os.path.realpath(pendlab.__file__)\n"],
+        limits=FAST,
+    ) as box:
+        assert box.namespace()["where"]() == f"{confine.PENDLAB_ROOT}/pendlab/__init__.py"
+
+
+def test_a_submission_forking_3000_processes_is_stopped_and_the_next_is_graded():
+    bomb = (
+        "import os, time\nforked = 0\n"
+        "for _ in range(3000):\n"
+        "    try:\n        pid = os.fork()\n    except OSError:\n        break\n"
+        "    if pid == 0:\n        time.sleep(60)\n        os._exit(0)\n"
+        "    forked += 1\n"
+    )
+    with Sandbox([bomb], limits=FAST) as box:
+        forked = box.namespace()["forked"]
+    assert 0 < forked < FAST.processes
+    with Sandbox(["import os\ndef fine():\n    return os.getpid()\n"], limits=FAST) as box:
+        assert box.namespace()["fine"]() > 0
+
+
+def test_refusals_name_the_cause_and_the_fix(monkeypatch, tmp_path):
+    (tmp_path / "kernel").mkdir()
+    (tmp_path / "user").mkdir()
+    monkeypatch.setattr(confine, "PROC_SYS", str(tmp_path))
+    said = "bwrap: setting up uid map: Permission denied"
+    assert "sysctl" in confine.diagnose(said) or "seccomp" in confine.diagnose(said)
+    assert "seccomp" in confine.diagnose(said)
+    (tmp_path / "kernel" / "apparmor_restrict_unprivileged_userns").write_text("1\n")
+    message = confine.diagnose(said)
+    assert "AppArmor" in message
+    assert "apparmor_restrict_unprivileged_userns=0" in message
+    (tmp_path / "kernel" / "apparmor_restrict_unprivileged_userns").write_text("0\n")
+    (tmp_path / "user" / "max_user_namespaces").write_text("0\n")
+    assert "max_user_namespaces" in confine.diagnose(said)
+    # A bwrap that cannot start: the sandbox says why, in one sentence, and runs nothing.
+    fake = tmp_path / "bwrap"
+    fake.write_text(f"#!/bin/sh\necho '{said}' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(confine, "find_bwrap", lambda: str(fake))
+    with pytest.raises(SandboxUnavailable, match="max_user_namespaces") as raised:
+        Sandbox(["x = 1"], limits=FAST).start()
+    assert "\n" not in str(raised.value)
+
+
+@pytest.fixture
+def user_dir():
+    """A directory the ordinary user owns, outside root's private temporary directories."""
+    import shutil
+    import tempfile
+
+    from ordinary_user import give_to_ordinary_user
+
+    if os.environ.get("PENDLAB_TEST_ORDINARY_USER"):
+        pytest.skip("already running as the ordinary user")
+    path = tempfile.mkdtemp(prefix="pendlab-as-user-")
+    os.chmod(path, 0o755)
+    give_to_ordinary_user(path)
+    yield Path(path)
+    shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.mark.slow
+def test_the_sandbox_holds_the_same_for_a_grader_that_is_not_root(user_dir):
+    """This file's tests again, with the grader an ordinary user (bwrap's user namespace)."""
+    from ordinary_user import run_as_ordinary_user
+
+    work = user_dir
+    env = {
+        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+        "PENDLAB_TEST_ORDINARY_USER": "1",
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "LANG": "C.UTF-8",
+    }
+    here = os.path.dirname(os.path.abspath(__file__))
+    done = run_as_ordinary_user(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            f"--basetemp={work / 'tmp'}",
+            "--rootdir",
+            os.path.dirname(here),
+            "-c",
+            os.path.join(os.path.dirname(here), "pyproject.toml"),
+            os.path.join(here, "test_sandbox.py"),
+        ],
+        cwd=str(work),
+        env=env,
+    )
+    assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-3000:]
+    assert " passed" in done.stdout, done.stdout[-3000:]

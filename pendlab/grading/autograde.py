@@ -299,8 +299,10 @@ class SandboxedGrade(NbGraderPreprocessor):
     def _output(output: dict, count: int) -> NotebookNode:
         if output["output_type"] == "execute_result":
             return nbformat.v4.new_output(
-                "execute_result", data={"text/plain": output["text"]}, execution_count=count
+                "execute_result", data=output["data"], execution_count=count
             )
+        if output["output_type"] == "display_data":
+            return nbformat.v4.new_output("display_data", data=output["data"])
         return _stream(output["text"], output["name"])
 
     def _verdict(

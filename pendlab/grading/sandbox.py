@@ -1,25 +1,28 @@
 """Run a submission's code in a confined child interpreter and call it from a clean parent.
 
 The grader never runs student code in its own process. A :class:`Sandbox` starts a child
-``python -I`` in a fresh, empty working directory with a stripped environment and resource
-limits; on Linux the child also runs in its own mount, PID, network and IPC namespaces, with a
-root file system of its own that holds only the operating system, the Python installation and
-pendlab, all read-only, and a private writable ``/tmp``. The course directory — ``solutions/``,
-the gradebook, other students' submissions — is not in that file system at all, and the child
-runs as an unprivileged user with no capabilities, so it can neither see nor write any of it.
+``python -I`` confined by bubblewrap (:mod:`pendlab.grading.confine`): namespaces of its own
+(network included), a read-only root file system holding only the operating system's ``/usr``,
+the Python installation, the environment and the grader's own pendlab, a fresh ``/proc`` and
+``/dev``, a private ``/tmp``, no capabilities, an ordinary user, a new session, and resource
+limits including a process limit. The course directory — ``solutions/``, the gradebook, other
+students' submissions — is not in that file system at all.
 
-The parent sends the answer cells to the child, which executes them like a notebook. A check
-then receives :meth:`Sandbox.namespace`: its entries are stand-ins, and calling one sends the
-arguments as JSON to the child, which calls the student's function and sends back plain data
-(numbers, strings, arrays, lists, tuples and dicts of those), validated strictly by the parent.
-A child that crashes, hangs, exhausts its limits or garbles the protocol costs the call in
-progress; :meth:`Sandbox.restart` brings a fresh child with the same answer cells for the next
-check.
+The child (:mod:`pendlab.grading.child`) runs the answer cells in a real IPython shell, as the
+student's Jupyter does. A check then receives :meth:`Sandbox.namespace`: its entries are
+stand-ins, and calling one sends the arguments as JSON to the child, which calls the student's
+function and sends back plain data (numbers, strings, arrays, lists, tuples and dicts of those),
+validated strictly by the parent. A child that crashes, hangs, exhausts its limits or garbles the
+protocol costs the call in progress; :meth:`Sandbox.restart` brings a fresh child with the same
+answer cells for the next check.
 
-If the confinement cannot be set up, :class:`SandboxUnavailable` is raised: the grader does not
+At start-up the child reports which of the course's paths it can see and which pendlab it
+imported; if it sees any, imported another pendlab than the grader's, or if the confinement cannot
+be set up, :class:`SandboxUnavailable` is raised with the cause and the fix: the grader does not
 fall back to running student code unconfined. ``confine=False`` (or the environment variable
 ``PENDLAB_SANDBOX=unconfined``) is an explicit opt-out for a developer's laptop; it keeps the
-separate process, the limits and the empty working directory, but not the file-system isolation.
+separate process, the limits (but the process limit) and the empty working directory, not the
+file-system isolation.
 """
 
 from __future__ import annotations
@@ -31,7 +34,6 @@ import json
 import math
 import os
 import select
-import shlex
 import shutil
 import signal
 import subprocess
@@ -41,6 +43,8 @@ import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
+
+from . import confine as confinement
 
 __all__ = [
     "CellResult",
@@ -52,13 +56,11 @@ __all__ = [
     "decode",
     "encode",
     "prelaunch",
-    "strip_magics",
 ]
 
 #: Environment variable whose value ``unconfined`` disables the file-system isolation.
 OPT_OUT_VARIABLE = "PENDLAB_SANDBOX"
 
-_NOBODY = 65534
 _MAX_MESSAGE = 64 * 1024 * 1024
 _MAX_DEPTH = 32
 _MAX_OUTPUT = 20_000
@@ -279,122 +281,14 @@ def _dumps(message: dict) -> bytes:
     return json.dumps({"$m": message}, allow_nan=False, ensure_ascii=True).encode() + b"\n"
 
 
-# --- IPython syntax ------------------------------------------------------------------------------
-
-
-def strip_magics(source: str) -> str:
-    """Turn a cell's IPython syntax (``%magic``, ``!shell``, ``%%cell``) into plain Python.
-
-    Line magics and shell escapes become calls of a ``get_ipython()`` that the child provides
-    and that does nothing, so ``%matplotlib inline`` cannot break a correct submission. A cell
-    magic other than ``%%time``/``%%timeit``/``%%capture`` makes the cell empty.
-    """
-    stripped = source.lstrip()
-    if stripped.startswith("%%"):
-        first, _, body = stripped.partition("\n")
-        if first[2:].split()[:1] in (["time"], ["timeit"], ["capture"]):
-            return strip_magics(body)
-        return ""
-    try:
-        from IPython.core.inputtransformer2 import TransformerManager
-    except ImportError:  # pragma: no cover - IPython comes with nbgrader
-        return "\n".join(
-            "pass" if line.lstrip().startswith(("%", "!")) else line for line in source.splitlines()
-        )
-    try:
-        return TransformerManager().transform_cell(source)
-    except Exception:
-        return source
-
-
 # --- confinement ---------------------------------------------------------------------------------
 
-
-@dataclass
-class _Layout:
-    """What the child's root file system is made of."""
-
-    binds: list[str] = field(default_factory=list)
-    links: dict[str, str] = field(default_factory=dict)
-    files: list[str] = field(default_factory=list)
-    devices: list[str] = field(default_factory=list)
-
-
-def _layout() -> _Layout:
-    import pendlab
-
-    layout = _Layout()
-    for top in ("usr", "bin", "sbin", "lib", "lib32", "lib64", "libx32"):
-        path = "/" + top
-        if os.path.islink(path):
-            layout.links[path] = os.readlink(path)
-        elif os.path.isdir(path):
-            layout.binds.append(path)
-    # The interpreter, the environment's packages and pendlab itself. pendlab's parent may be
-    # the course directory (an editable install), so only the package directory is mounted.
-    wanted = [
-        sys.base_prefix,
-        sys.prefix,
-        os.path.dirname(os.path.realpath(sys.executable)),
-        os.path.dirname(os.path.realpath(pendlab.__file__)),
-    ]
-    for path in wanted:
-        path = os.path.realpath(path)
-        if not any(path == b or path.startswith(b.rstrip("/") + "/") for b in layout.binds):
-            layout.binds.append(path)
-    layout.files = [p for p in ("/etc/ld.so.cache", "/etc/localtime") if os.path.isfile(p)]
-    layout.devices = [p for p in ("/dev/null", "/dev/zero", "/dev/urandom", "/dev/random")]
-    return layout
-
-
-def _stub_entries(layout: _Layout) -> dict[str, set[str]]:
-    """For each directory the root file system creates on the way to a mount, its entries."""
-    stubs: dict[str, set[str]] = {}
-    for path in [*layout.binds, *layout.links, *layout.files, *layout.devices, "/tmp/work"]:
-        parts = path.strip("/").split("/")
-        for depth in range(len(parts)):
-            parent = "/" + "/".join(parts[:depth])
-            stubs.setdefault(parent, set()).add(parts[depth])
-    return stubs
-
-
-def _confine_script(root: str, layout: _Layout, limits: Limits, *, as_root: bool) -> str:
-    q = shlex.quote
-    lines = [
-        "set -e",
-        f"mount -t tmpfs -o size={limits.tmpfs_bytes},mode=755 pendlab-sandbox {q(root)}",
-    ]
-    for path in layout.binds:
-        target = q(root + path)
-        lines += [
-            f"mkdir -p {target}",
-            f"mount --bind {q(path)} {target}",
-            f"mount -o remount,bind,ro,nosuid,nodev {target}",
-        ]
-    for path, link in layout.links.items():
-        lines.append(f"ln -s {q(link)} {q(root + path)}")
-    for path in layout.files + layout.devices:
-        target = q(root + path)
-        flags = "ro,nosuid" if path in layout.files else "nosuid,noexec"
-        lines += [
-            f"mkdir -p {q(os.path.dirname(root + path))}",
-            f"touch {target}",
-            f"mount --bind {q(path)} {target}",
-            f"mount -o remount,bind,{flags} {target}",
-        ]
-    lines += [f"mkdir -p {q(root)}/tmp/work", f"chmod 1777 {q(root)}/tmp"]
-    python = q(sys.executable)
-    child = f"{python} -I -m pendlab.grading.sandbox --child /tmp/work"
-    drop = "setpriv --no-new-privs --bounding-set=-all --inh-caps=-all"
-    if as_root:
-        lines.append(f"chown {_NOBODY}:{_NOBODY} {q(root)}/tmp/work")
-        drop += f" --reuid={_NOBODY} --regid={_NOBODY} --clear-groups"
-    else:
-        lines.append(f"chmod 777 {q(root)}/tmp/work")
-    chroot = shutil.which("chroot", path="/usr/sbin:/sbin:/usr/bin:/bin") or "chroot"
-    setpriv = shutil.which("setpriv", path="/usr/bin:/bin:/usr/sbin:/sbin") or "/usr/bin/setpriv"
-    lines.append(f"exec {q(chroot)} {q(root)} {q(setpriv)}{drop[len('setpriv') :]} {child}")
-    return "\n".join(lines)
+#: How the child starts: pendlab from the directory the grader's own pendlab is mounted at (or,
+#: unconfined, lies in), put first on the path, then its loop. ``-I`` ignores the environment.
+_BOOT = (
+    "import sys; sys.path.insert(0, sys.argv[1]); "
+    "from pendlab.grading.child import main; main(sys.argv[2], int(sys.argv[3]))"
+)
 
 
 def _set_limits(limits: Limits) -> None:
@@ -417,9 +311,6 @@ def _set_limits(limits: Limits) -> None:
 
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None).prctl(1, signal.SIGKILL)
-    if os.geteuid() == 0:
-        # Counted per user: as root it only binds once the child has become `nobody`.
-        cap(resource.RLIMIT_NPROC, limits.processes)
 
 
 def _child_environment(workdir: str) -> dict[str, str]:
@@ -516,7 +407,8 @@ class Sandbox:
     Parameters
     ----------
     cells : sequence of str
-        The answer cells' sources, in notebook order (IPython syntax is allowed).
+        The answer cells' sources, in notebook order; they run in an IPython shell, so magics,
+        shell escapes, ``display`` and top-level ``await`` work as in Jupyter.
     limits : Limits, optional
         Resource limits and timeouts.
     confine : bool, optional
@@ -544,7 +436,7 @@ class Sandbox:
         hidden_paths: Sequence[str] = (),
         spare: bool = False,
     ):
-        self.cells = [strip_magics(source) for source in cells]
+        self.cells = list(cells)
         self.limits = limits or Limits()
         self.confine = confinement_requested(confine)
         self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
@@ -710,10 +602,22 @@ class Sandbox:
             hello = self._request({"op": "hello", "hidden": hidden}, self.limits.startup_timeout)
         except _Dead as dead:
             detail = self._stderr_tail()
+            confined = self._child.bwrap
             self._kill()
+            if confined and "bwrap:" in detail:
+                lines = [line for line in detail.splitlines() if line.startswith("bwrap:")]
+                raise SandboxUnavailable(confinement.diagnose(lines[-1])) from None
             raise SandboxUnavailable(
                 f"the sandbox did not start ({dead}){': ' + detail if detail else ''}"
             ) from None
+        imported = hello.get("pendlab")
+        if imported != self._child.package:
+            expected = self._child.package
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox's Python imported pendlab from {imported!r}, not the grader's "
+                f"{expected!r}; refusing to grade with code other than the grader's"
+            )
         try:
             seen = decode(hello.get("seen"))
             visible = [
@@ -806,42 +710,68 @@ class Sandbox:
 class _Child:
     """One child interpreter (confined or not) and its private files, not yet given any code."""
 
-    def __init__(self, process: subprocess.Popen, tmp: str, stubs: dict[str, set[str]]):
+    def __init__(
+        self,
+        process: subprocess.Popen,
+        tmp: str,
+        stubs: dict[str, set[str]],
+        package: str,
+        bwrap: bool = False,
+    ):
         self.process = process
         self.tmp = tmp
         self.stubs = stubs
+        #: The ``pendlab/__init__.py`` the child must report it imported.
+        self.package = package
+        self.bwrap = bwrap
 
     @classmethod
     def launch(cls, limits: Limits, confine: bool) -> _Child:
-        tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
-        os.chmod(tmp, 0o700)
-        root = os.path.join(tmp, "root")
-        workdir = os.path.join(tmp, "work")
-        os.makedirs(root)
-        os.makedirs(workdir)
+        package_dir = confinement.package_directory()
         stubs: dict[str, set[str]] = {}
         if confine:
-            if not sys.platform.startswith("linux") or not shutil.which("unshare"):
-                shutil.rmtree(tmp, ignore_errors=True)
+            if not sys.platform.startswith("linux"):
                 raise SandboxUnavailable(
-                    "confining student code needs Linux namespaces (the `unshare` command of "
-                    f"util-linux); to grade without confinement set {OPT_OUT_VARIABLE}=unconfined"
+                    "confining student code needs Linux namespaces (bubblewrap), and this is "
+                    f"not Linux; set {OPT_OUT_VARIABLE}=unconfined to grade without confinement"
                 )
+            bwrap = confinement.find_bwrap()
+            if bwrap is None:
+                raise SandboxUnavailable(confinement.missing_bwrap())
+            plan = confinement.layout()
+            stubs = confinement.stub_entries(plan)
+            child = [sys.executable, "-I", "-c", _BOOT, confinement.PENDLAB_ROOT]
+            child += [confinement.WORKDIR, str(limits.processes)]
+            env = _child_environment(confinement.WORKDIR)
             as_root = os.geteuid() == 0
-            layout = _layout()
-            stubs = _stub_entries(layout)
-            script = _confine_script(root, layout, limits, as_root=as_root)
-            command = ["unshare", "--mount", "--pid", "--net", "--ipc", "--uts", "--fork"]
-            command += ["--kill-child", "--propagation", "private"]
-            if not as_root:
-                command += ["--user", "--map-root-user"]
-            command += ["--", "/bin/sh", "-c", script]
-            env = _child_environment("/tmp/work")
+            setpriv = confinement.find_setpriv() if as_root else ""
+            if setpriv is None:
+                raise SandboxUnavailable(confinement.missing_setpriv())
+            command = confinement.bwrap_command(
+                plan,
+                child,
+                env=env,
+                tmpfs_bytes=limits.tmpfs_bytes,
+                bwrap=bwrap,
+                as_root=as_root,
+                uid=confinement.fresh_uid(),
+                setpriv=setpriv,
+            )
+            package = f"{confinement.PENDLAB_ROOT}/pendlab/__init__.py"
+        tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
+        os.chmod(tmp, 0o700)
+        if confine:
             cwd = "/"
         else:
-            command = [sys.executable, "-I", "-m", "pendlab.grading.sandbox", "--child", workdir]
+            workdir = os.path.join(tmp, "work")
+            os.makedirs(workdir)
+            # No namespace, so no process limit of its own: RLIMIT_NPROC would count all of the
+            # grader user's processes (and binds nothing for root).
+            command = [sys.executable, "-I", "-c", _BOOT, os.path.dirname(package_dir)]
+            command += [workdir, "0"]
             env = _child_environment(workdir)
             cwd = workdir
+            package = os.path.join(package_dir, "__init__.py")
         stderr = open(os.path.join(tmp, "stderr"), "wb")  # noqa: SIM115
         try:
             process = subprocess.Popen(
@@ -859,7 +789,7 @@ class _Child:
             raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
         finally:
             stderr.close()
-        return cls(process, tmp, stubs)
+        return cls(process, tmp, stubs, package, bwrap=confine)
 
     def stderr_tail(self) -> str:
         try:
@@ -956,187 +886,42 @@ def _clean_error(error: Any) -> dict | None:
     }
 
 
+#: The MIME types of rich outputs the parent keeps, and how many characters of each.
+_RICH_TYPES = {
+    "text/plain": _MAX_OUTPUT,
+    "text/html": 1 << 20,
+    "text/markdown": 1 << 20,
+    "text/latex": 1 << 20,
+    "image/png": 4 << 20,
+    "image/jpeg": 4 << 20,
+    "image/svg+xml": 4 << 20,
+}
+
+
 def _clean_outputs(outputs: Any) -> list[dict]:
-    clean = []
+    """A cell's outputs from the child as nbformat-like dicts: streams, results and displays.
+
+    Only known MIME types with string values survive, each within its size.
+    """
+    clean: list[dict] = []
     for output in outputs if isinstance(outputs, list) else []:
         if not isinstance(output, dict):
             continue
-        text = output.get("text")
-        if not isinstance(text, str):
-            continue
-        if output.get("kind") in ("stdout", "stderr"):
-            clean.append(
-                {"output_type": "stream", "name": output["kind"], "text": text[:_MAX_OUTPUT]}
-            )
-        elif output.get("kind") == "result":
-            clean.append({"output_type": "execute_result", "text": text[:_MAX_OUTPUT]})
-    return clean
-
-
-# --- the child side ------------------------------------------------------------------------------
-
-
-class _Capped:
-    """A text stream that keeps at most ``limit`` characters."""
-
-    def __init__(self, limit: int = _MAX_OUTPUT):
-        self.parts: list[str] = []
-        self.size = 0
-        self.limit = limit
-
-    def write(self, text: str) -> int:
-        text = str(text)
-        if self.size < self.limit:
-            self.parts.append(text[: self.limit - self.size])
-        self.size += len(text)
-        return len(text)
-
-    def flush(self) -> None:
-        pass
-
-    def isatty(self) -> bool:
-        return False
-
-    def getvalue(self) -> str:
-        return "".join(self.parts)
-
-
-class _FakeIPython:
-    """What ``get_ipython()`` returns in the child: magics and shell escapes do nothing."""
-
-    def run_line_magic(self, *args: Any, **kwargs: Any) -> None:
-        return None
-
-    def run_cell_magic(self, *args: Any, **kwargs: Any) -> None:
-        return None
-
-    def system(self, *args: Any, **kwargs: Any) -> None:
-        return None
-
-    def getoutput(self, *args: Any, **kwargs: Any) -> list:
-        return []
-
-
-def _child(workdir: str) -> None:  # pragma: no cover - runs in the child process
-    import ast
-    import traceback
-
-    channel_in = os.fdopen(os.dup(0), "rb")
-    channel_out = os.fdopen(os.dup(1), "wb")
-    null = os.open(os.devnull, os.O_RDWR)
-    os.dup2(null, 0)
-    os.dup2(2, 1)
-    os.chdir(workdir)
-    os.makedirs(os.path.join(workdir, ".matplotlib"), exist_ok=True)
-
-    import numpy  # noqa: F401  (loaded once, before any student code)
-
-    namespace: dict[str, Any] = {"__name__": "__main__", "get_ipython": _FakeIPython}
-
-    def send(message: dict) -> None:
-        channel_out.write(_dumps(message))
-        channel_out.flush()
-
-    def describe_error(error: BaseException) -> dict:
-        lines = traceback.format_exception(type(error), error, error.__traceback__)
-        # Frames of this module are the grader's, not the student's.
-        lines = [line for line in lines if __file__ not in line] or lines
-        return {
-            "ename": type(error).__name__,
-            "evalue": str(error)[:_MAX_OUTPUT],
-            "traceback": ["".join(lines)[-_MAX_OUTPUT:]],
-        }
-
-    def execute(source: str, index: int) -> dict:
-        out, err = _Capped(), _Capped()
-        result = None
-        error = None
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            try:
-                tree = ast.parse(source, filename=f"<cell {index}>")
-                last = None
-                if tree.body and isinstance(tree.body[-1], ast.Expr):
-                    last = ast.Expression(tree.body.pop().value)
-                exec(compile(tree, f"<cell {index}>", "exec"), namespace)
-                if last is not None:
-                    value = eval(compile(last, f"<cell {index}>", "eval"), namespace)
-                    if value is not None:
-                        result = repr(value)[:_MAX_OUTPUT]
-            except BaseException as exc:
-                error = describe_error(exc)
-        outputs = []
-        if out.getvalue():
-            outputs.append({"kind": "stdout", "text": out.getvalue()})
-        if err.getvalue():
-            outputs.append({"kind": "stderr", "text": err.getvalue()})
-        if result is not None:
-            outputs.append({"kind": "result", "text": result})
-        return {"outputs": outputs, "error": error}
-
-    def lookup(name: str) -> dict:
-        if name not in namespace:
-            return {"kind": "missing"}
-        value = namespace[name]
-        if callable(value) and not hasattr(value, "__array__"):
-            return {"kind": "callable"}
-        try:
-            return {"kind": "value", "value": encode(value)}
-        except TypeError:
-            return {"kind": "unsupported", "type": type(value).__name__}
-
-    def call(request: dict) -> dict:
-        from pendlab.grading import reference
-        from pendlab.simulate import withheld
-
-        function = namespace.get(request.get("name"))
-        args = decode(request.get("args"))
-        kwargs = decode(request.get("kwargs"))
-        rules = decode(request.get("rules")) or {}
-        bind = [str(name) for name in rules.get("bind") or []]
-        message = rules.get("withhold")
-        with contextlib.redirect_stdout(_Capped()), contextlib.redirect_stderr(_Capped()):
-            try:
-                if not callable(function):
-                    raise TypeError(f"{request.get('name')} is not callable")
-                with (
-                    reference.bound(namespace, str(rules.get("assignment", "")), bind),
-                    withheld(message if isinstance(message, str) else None),
-                ):
-                    value = function(*args, **kwargs)
-            except BaseException as exc:
-                return {"error": {"ename": type(exc).__name__, "evalue": str(exc)[:2000]}}
-        try:
-            return {"value": encode(value)}
-        except TypeError as error:
-            return {
-                "error": {
-                    "ename": "TypeError",
-                    "evalue": f"it returned {error}; return numbers or numpy arrays",
-                }
+        kind = output.get("kind")
+        if kind in ("stdout", "stderr"):
+            text = output.get("text")
+            if isinstance(text, str) and text:
+                clean.append({"output_type": "stream", "name": kind, "text": text[:_MAX_OUTPUT]})
+        elif kind in ("result", "display"):
+            data = output.get("data")
+            if not isinstance(data, dict):
+                continue
+            bundle = {
+                mime: value
+                for mime, value in data.items()
+                if isinstance(value, str) and len(value) <= _RICH_TYPES.get(mime, -1)
             }
-
-    for raw in channel_in:
-        request = _loads(raw)
-        op = request.get("op")
-        if op == "hello":
-            hidden = request.get("hidden") or []
-            seen = {}
-            for path in hidden:
-                if isinstance(path, str) and os.path.exists(path):
-                    seen[path] = sorted(os.listdir(path)) if os.path.isdir(path) else None
-            send({"seen": encode(seen)})
-        elif op == "exec":
-            send(execute(str(request.get("source", "")), int(request.get("index", 0))))
-        elif op == "lookup":
-            send(lookup(str(request.get("name"))))
-        elif op == "call":
-            send(call(request))
-        else:
-            send({"error": {"ename": "ProtocolError", "evalue": f"unknown op {op!r}"}})
-
-
-if __name__ == "__main__":  # pragma: no cover
-    if sys.argv[1:2] == ["--child"] and len(sys.argv) == 3:
-        _child(sys.argv[2])
-    else:
-        sys.exit("usage: python -I -m pendlab.grading.sandbox --child WORKDIR (used by Sandbox)")
+            if bundle:
+                output_type = "execute_result" if kind == "result" else "display_data"
+                clean.append({"output_type": output_type, "data": bundle})
+    return clean
