@@ -33,8 +33,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+# One worker per core; a test file stays on one worker, so its module fixtures (the book build,
+# the graded course) are made once.
 test: lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # The execution cache and Sphinx's incremental build look only at each page's own source, but
 # the pages compute with pendlab and read exercises/: when those change, the next build starts
@@ -61,9 +63,12 @@ bench: $(STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
 
 # The exercises: exercises/ is generated from solutions/; grading goes through one script.
+# The course secret the hidden cases are drawn from (.pendlab-grading-secret, mode 600,
+# git-ignored) is made here if missing; PENDLAB_GRADING_SECRET takes its place when set.
 release: $(STAMP)
 	@for id in $(notdir $(wildcard solutions/0*)); do \
 		nbgrader generate_assignment --force $$id || exit 1; done
+	@$(BIN)/python -c "from pendlab.grading.secret import course_secret; course_secret('.')"
 
 grade: $(STAMP)
 	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=<folder or zip> [ASSIGNMENTS=...]"; exit 2; }

@@ -9,6 +9,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import block_diagrams
 import control
 import numpy as np
 import pytest
@@ -71,12 +72,20 @@ def simulate_feedback(p, K, x0, t):
 
 
 def catching_gain(p):
-    return place_gain(p, [-1, -2, -3, -4])
+    return lqr_gain(p, np.eye(4), 1.0)
 
 
 def simulate_saturated(p, K, x0, u_max, t):
-    run = simulate(p, x0, t[-1], K=K, u_max=u_max, t_eval=t, rtol=1e-8, atol=1e-10)
-    return run.x, run.u
+    K = np.asarray(K, dtype=float).reshape(1, 4)
+
+    def force(x):
+        return np.clip(-(K @ x), -u_max, u_max)
+
+    def rhs(_, x):
+        return pendlab.dynamics(x, force(x).item(), p)
+
+    X = solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10).y
+    return X, force(X)[0]
 
 
 def largest_angle(p, K, u_max):
@@ -85,30 +94,49 @@ def largest_angle(p, K, u_max):
     while high - low > 1e-3:
         middle = (low + high) / 2
         X, _ = simulate_saturated(p, K, [0.0, 0.0, middle, 0.0], u_max, t)
-        caught = np.all(np.abs(X[2]) < np.pi / 2) and np.all(np.abs(X[1:, -1]) < [0.05, 0.01, 0.05])
-        low, high = (middle, high) if caught else (low, middle)
-    return (low + high) / 2
+        low, high = (middle, high) if pendlab.caught(X) else (low, middle)
+    return low
 
 
 def output_feedback_gains(p):
     return place_gain(p, [-1, -2, -3, -4]), observer_gain(p, [-5, -6, -7, -8])
 
 
-def simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
-    run = simulate(
-        p,
-        x0,
-        t[-1],
-        K=K,
-        observer=L,
-        sensor_noise=sensor_noise,
-        actuator_noise=actuator_noise,
-        seed=seed,
-        t_eval=t,
-        rtol=1e-8,
-        atol=1e-10,
-    )
-    return run.x, run.xhat, run.u
+def observed_loop_rhs(
+    p, K, L, t, w, eta, *, feed_back="estimate", noise_on="output", observer_y="noisy"
+):
+    """The right-hand side of exercise 6's loop, and the mistakes a student can make in it."""
+    A, B, C = _linear(p)
+    K = np.asarray(K, dtype=float).reshape(1, 4)
+
+    def rhs(time, z):
+        x, xhat = z[:4], z[4:]
+        u = -(K @ (xhat if feed_back == "estimate" else x)).item()
+        eta_now = np.array([np.interp(time, t, eta[0]), np.interp(time, t, eta[1])])
+        if noise_on == "state":  # the noise added to the state itself, which the plant then moves
+            x = x + np.array([eta_now[0], 0.0, eta_now[1], 0.0])
+            y = C @ x
+        else:
+            y = C @ x + eta_now
+        if observer_y == "clean":
+            y = C @ x
+        xhat_dot = A @ xhat + B[:, 0] * u + L @ (y - C @ xhat)
+        return np.concatenate([pendlab.dynamics(x, u + np.interp(time, t, w), p), xhat_dot])
+
+    return rhs
+
+
+def simulate_output_feedback(p, K, L, x0, t, w, eta, **mistake):
+    rhs = observed_loop_rhs(p, K, L, t, w, eta, **mistake)
+    z = solve_ivp(rhs, (t[0], t[-1]), np.r_[x0, np.zeros(4)], t_eval=t, rtol=1e-7, atol=1e-9).y
+    K = np.asarray(K, dtype=float).reshape(1, 4)
+    u_from = z[:4] if mistake.get("feed_back") == "state" else z[4:]
+    return z[:4], z[4:], -(K @ u_from)[0] + w
+
+
+def kalman_gain(p, QN, RN):
+    A, B, C = _linear(p)
+    return control.lqe(A, B, C, QN, RN)[0]
 
 
 CORRECT = {
@@ -125,6 +153,7 @@ CORRECT = {
     "largest_angle": largest_angle,
     "output_feedback_gains": output_feedback_gains,
     "simulate_output_feedback": simulate_output_feedback,
+    "kalman_gain": kalman_gain,
 }
 
 
@@ -585,21 +614,19 @@ def test_linearised_closed_loop_instead_of_the_nonlinear_one_is_named():
 
 
 def test_slow_poles_keep_the_rod_up_but_are_named_too_slow_not_unstable():
-    # With these poles the nonlinear loop keeps |φ| ≤ 0.2 rad and comes to rest, only later
-    # than 15 s: it must not be told that it fails to stabilise the nonlinear model.
-    for poles in ([-0.5, -0.6, -0.7, -0.8], [-0.3, -0.4, -0.5, -0.6]):
-        K = place_gain("A", poles)
-        t = np.linspace(0.0, 60.0, 61)
-        x, _, fell = helpers.reference_run("A", [0, 0, 0.2, 0], t, K=K)
-        assert not fell
-        assert np.max(np.abs(x[2])) <= 0.2 + 1e-9
-        with pytest.raises(CheckFailed) as failure:
-            run("03-feedback-on-nonlinear", "catching_gain", False, catching_gain=lambda p, K=K: K)
-        message = str(failure.value)
-        assert "not the nonlinear model" not in message
-        assert "keeps the rod of the nonlinear model of preset A from φ0 = 0.2 rad up" in message
-        assert "not upright and at rest after 15 s" in message
-        assert "too slow" in message
+    # With these poles the nonlinear loop keeps the rod of preset A up from 0.5 rad and brings
+    # it upright only later than 15 s: it must not be told that it fails to stabilise it.
+    K = place_gain("A", [-0.3, -0.4, -0.5, -0.6])
+    t = np.linspace(0.0, 60.0, 61)
+    _, _, fell = helpers.reference_run("A", [0, 0, 0.5, 0], t, K=K)
+    assert not fell
+    with pytest.raises(CheckFailed) as failure:
+        run("03-feedback-on-nonlinear", "catching_gain", False, catching_gain=lambda p, K=K: K)
+    message = str(failure.value)
+    assert "not the nonlinear model" not in message
+    assert "keeps the rod of the nonlinear model of preset A from φ0 = 0.5 rad up" in message
+    assert "not upright and still after 15 s" in message
+    assert "too slow" in message
 
 
 def test_a_gain_under_which_the_rod_falls_is_named_so():
@@ -607,7 +634,7 @@ def test_a_gain_under_which_the_rod_falls_is_named_so():
         "03-feedback-on-nonlinear",
         "catching_gain",
         False,
-        r"stabilises the linear model but not the nonlinear model of preset A from φ0 = 0.2 rad: "
+        r"stabilises the linear model but not the nonlinear model of preset A from φ0 = 0.5 rad: "
         "the rod falls",
         catching_gain=lambda p: place_gain(p, [-0.01, -0.02, -0.03, -0.04]),
     )
@@ -618,19 +645,33 @@ def test_catch_outcome_tells_caught_fallen_runaway_and_unsettled_apart():
         return helpers.catch_outcome("A", place_gain("A", poles), [0, 0, phi0, 0])
 
     assert outcome([-1, -2, -3, -4], 0.5) == "caught"
-    assert outcome([-0.5, -0.6, -0.7, -0.8], 0.2) == "unsettled"
+    assert outcome([-0.3, -0.4, -0.5, -0.6], 0.2) == "unsettled"
     assert outcome([-0.2, -0.3, -0.4, -0.5], 1.0) == "fell"
     assert outcome([-0.2, -0.3, -0.4, -0.5], 0.5) == "ran away"
     assert helpers.converges("A", place_gain("A", [-1, -2, -3, -4]), [0, 0, 0.5, 0])
-    assert not helpers.converges("A", place_gain("A", [-0.5, -0.6, -0.7, -0.8]), [0, 0, 0.2, 0])
+    assert not helpers.converges("A", place_gain("A", [-0.3, -0.4, -0.5, -0.6]), [0, 0, 0.2, 0])
 
 
-def test_lqr_with_unit_weights_does_not_catch_the_heavy_rod_from_half_a_radian():
-    def lqr_unit(p):
-        return lqr_gain(p, np.eye(4), 1.0)
+def test_the_placed_gain_of_exercise_2_loses_the_heavy_rod_in_the_self_check():
+    # The design task is real: exercise 2's placed gain fails visibly, on preset C from 0.9 rad.
+    fails(
+        "03-feedback-on-nonlinear",
+        "catching_gain",
+        False,
+        "preset C from φ0 = 0.9 rad: the rod falls",
+        catching_gain=lambda p: place_gain(p, [-1, -2, -3, -4]),
+    )
 
-    run("03-feedback-on-nonlinear", "catching_gain", False, catching_gain=lqr_unit)
-    fails("03-feedback-on-nonlinear", "catching_gain", True, "preset C", catching_gain=lqr_unit)
+
+@pytest.mark.slow
+def test_lqr_with_unit_weights_catches_every_parameter_set_with_a_margin():
+    # The design the solution uses must pass on every parameter set the check may draw: it
+    # catches from ±1.0 rad, beyond the task's ±0.9 rad, on the presets and 30 unseen sets.
+    sets = list(PRESETS.values()) + helpers.unseen_params(np.random.default_rng(3), 30)
+    for p in sets:
+        K = lqr_gain(p, np.eye(4), 1.0)
+        for phi0 in (1.0, -1.0):
+            assert helpers.converges(p, K, [0.0, 0.0, phi0, 0.0]), (p, phi0)
 
 
 def test_wrong_sign_gains_are_named_on_the_nonlinear_model():
@@ -673,9 +714,67 @@ def test_a_force_that_is_not_the_applied_one_is_caught():
     )
 
 
+def test_saturating_after_the_plant_is_named():
+    def after_the_plant(p, K, x0, u_max, t):
+        X, _ = simulate_saturated(p, K, x0, 1e9, t)  # the plant gets −K x unclipped
+        return X, np.clip(-(np.asarray(K) @ X)[0], -u_max, u_max)
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "Saturation block belongs between the gain and the plant",
+        simulate_saturated=after_the_plant,
+    )
+
+
+def test_a_saturated_loop_that_delegates_to_pendlab_simulate_is_told_to_build_it():
+    def delegated(p, K, x0, u_max, t):
+        run = simulate(p, x0, t[-1], K=K, u_max=u_max, t_eval=t, rtol=1e-8, atol=1e-10)
+        return run.x, run.u
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "pendlab.simulate.simulate is not available here: exercise 4 asks you to build this loop",
+        simulate_saturated=delegated,
+    )
+
+
+def test_largest_angle_is_graded_with_the_graders_simulation():
+    # A wrong simulate_saturated costs only its own points: largest_angle is graded with the
+    # grader's version bound in its place.
+    def wrong(p, K, x0, u_max, t):
+        return simulate_saturated(p, -np.asarray(K), x0, u_max, t)
+
+    run("04-saturation", "largest_angle", True, simulate_saturated=wrong)
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "U is not the saturated force",
+        simulate_saturated=wrong,
+    )
+
+
+def test_the_graders_versions_refuse_to_stand_in_for_an_answer():
+    from pendlab.grading import reference
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        "is the grader's version of `simulate_saturated`",
+        simulate_saturated=reference.simulate_saturated,
+    )
+
+
 def test_largest_angle_without_saturation_is_too_large():
+    from pendlab.grading.ex04_saturation import largest_angle as bisection
+
     def ignoring_u_max(p, K, u_max):
-        return largest_angle(p, K, 1e6)
+        return bisection(p, K, 1e6)
 
     fails("04-saturation", "largest_angle", False, "does not catch", largest_angle=ignoring_u_max)
 
@@ -728,33 +827,92 @@ def test_a_transposed_observer_gain_is_named_in_the_design():
     )
 
 
-def test_a_run_that_ignores_the_seed_or_the_noise_differs_from_the_reference():
-    def other_seed(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
-        return simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed + 1)
-
-    def no_noise(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
-        return simulate_output_feedback(p, K, L, x0, t, None, None, seed)
-
-    for wrong in (other_seed, no_noise):
-        fails(
-            "06-output-feedback",
-            "simulate_output_feedback",
-            False,
-            "differs from the reference run",
-            simulate_output_feedback=wrong,
-        )
-
-
-def test_full_state_feedback_instead_of_the_estimate_differs():
-    def full_state(p, K, L, x0, t, sensor_noise, actuator_noise, seed):
-        _, Xhat, _ = simulate_output_feedback(p, K, L, x0, t, sensor_noise, actuator_noise, seed)
-        run = simulate(p, x0, t[-1], K=K, actuator_noise=actuator_noise, seed=seed, t_eval=t)
-        return run.x, Xhat, run.u
+@pytest.mark.parametrize(
+    ("mistake", "match"),
+    [
+        ({"feed_back": "state"}, "X differs"),  # K applied to x instead of x̂
+        ({"noise_on": "state"}, "differs from the grader's run"),  # noise added to the state
+        ({"observer_y": "clean"}, "differs from the grader's run"),  # the observer without η
+    ],
+)
+def test_mistakes_in_the_observed_loop_differ_from_the_reference(mistake, match):
+    def wrong(p, K, L, x0, t, w, eta):
+        return simulate_output_feedback(p, K, L, x0, t, w, eta, **mistake)
 
     fails(
         "06-output-feedback",
         "simulate_output_feedback",
         False,
-        "X differs",
-        simulate_output_feedback=full_state,
+        match,
+        simulate_output_feedback=wrong,
     )
+
+
+def test_noise_held_instead_of_interpolated_differs():
+    def held(p, K, L, x0, t, w, eta):
+        # zero-order hold of the samples: not the convention the task states
+        steps = np.linspace(t[0], t[-1], 20 * (t.size - 1) + 1)
+        index = np.minimum(np.searchsorted(t, steps, side="right") - 1, t.size - 1)
+        X, Xhat, _ = simulate_output_feedback(p, K, L, x0, steps, w[index], eta[:, index])
+        pick = np.arange(0, steps.size, 20)
+        return X[:, pick], Xhat[:, pick], -(np.asarray(K) @ Xhat[:, pick])[0] + w
+
+    fails(
+        "06-output-feedback",
+        "simulate_output_feedback",
+        False,
+        "differs",
+        simulate_output_feedback=held,
+    )
+
+
+def test_a_loop_that_delegates_to_pendlab_simulate_is_told_to_build_it():
+    def delegated(p, K, L, x0, t, w, eta):
+        run = simulate(p, x0, t[-1], K=K, observer=L, t_eval=t)
+        return run.x, run.xhat, run.u
+
+    fails(
+        "06-output-feedback",
+        "simulate_output_feedback",
+        False,
+        "exercise 6 asks you to build this loop yourself",
+        simulate_output_feedback=delegated,
+    )
+
+
+def test_the_kalman_gain_for_swapped_intensities_fails():
+    fails(
+        "06-output-feedback",
+        "kalman_gain",
+        False,
+        "not the steady-state Kalman gain",
+        kalman_gain=lambda p, QN, RN: kalman_gain(p, RN[:1, :1], np.eye(2) * QN[0, 0]),
+    )
+    fails(
+        "06-output-feedback",
+        "kalman_gain",
+        False,
+        "did you transpose",
+        kalman_gain=lambda p, QN, RN: kalman_gain(p, QN, RN).T,
+    )
+
+
+@pytest.mark.slow
+def test_the_kalman_gain_beats_the_placed_observer_on_every_case_drawn():
+    # The check draws unseen parameters where linear theory puts the Kalman gain's error
+    # variance below 0.7 of the placed observer's; one simulated run must then agree.
+    from pendlab.grading import ex06_output_feedback as ex06
+
+    for p, actuator, sensor in ex06.kalman_cases(True):
+        noise = ex06._noise("margin", sensor, actuator, grid=ex06.KALMAN_GRID)
+        kalman = ex06.estimation_error(p, kalman_gain(p, *noise.intensities()), noise)
+        placed = ex06.estimation_error(p, ex06._placed(p)[1], noise)
+        assert kalman < 0.9 * placed, (p, kalman / placed)
+
+
+def test_block_diagram_routes_pass():
+    namespace = {"np": np, "control": control, "pendlab": pendlab}
+    exec(block_diagrams.SIMULATE_SATURATED, namespace)
+    exec(block_diagrams.SIMULATE_OUTPUT_FEEDBACK, namespace)
+    run("04-saturation", "simulate_saturated", True, **namespace)
+    run("06-output-feedback", "simulate_output_feedback", False, **namespace)

@@ -13,8 +13,10 @@ kernel the student's own code has prepared, which the student can tamper with. T
   is no in-kernel execution: the answer cells run in a :class:`~pendlab.grading.sandbox.Sandbox`,
   their outputs are written back into the notebook, and each autograded test cell gets the
   verdict of its registered check (``pendlab.grading``), computed in this process, which no
-  student code runs in. A passed check leaves a stream output, a failed one an error output with
-  the check's message; nbgrader's ``SaveAutoGrades`` then records exactly these.
+  student code runs in. The checks' unseen cases are drawn from the course secret for this
+  assignment and student (:mod:`pendlab.grading.secret`). A passed check leaves a stream
+  output, a failed one an error output with the check's message; nbgrader's ``SaveAutoGrades``
+  then records exactly these.
 
 Formgrader, manual grading, feedback and export are nbgrader's own and unchanged.
 """
@@ -36,6 +38,7 @@ from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
 from .sandbox import Limits, Sandbox, StudentError, prelaunch
+from .secret import course_secret, grading_draws
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
 
@@ -269,6 +272,10 @@ class SandboxedGrade(NbGraderPreprocessor):
             confine=self.confine,
             hidden_paths=self._hidden_paths(resources),
         )
+        coursedir = CourseDirectory(config=self.config)
+        # Read (or made) before any student code runs; it stays in this process.
+        secret = course_secret(coursedir.root)
+        student = str(resources["nbgrader"].get("student", ""))
         count = 0
         try:
             box.start()
@@ -278,10 +285,11 @@ class SandboxedGrade(NbGraderPreprocessor):
                 cell.outputs = [self._output(o, count) for o in result.outputs]
                 if result.error is not None:
                     cell.outputs.append(nbformat.v4.new_output("error", **result.error))
-            for cell in tests:
-                count += 1
-                cell.execution_count = count
-                cell.outputs = [self._verdict(box, checks, assignment, cell)]
+            with grading_draws(secret, assignment, student):
+                for cell in tests:
+                    count += 1
+                    cell.execution_count = count
+                    cell.outputs = [self._verdict(box, checks, assignment, cell)]
         finally:
             box.close()
         self.log.info(

@@ -16,12 +16,13 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 
-from .. import feedback
+from .. import criteria, feedback
 from ..model import dynamics, linearize
 from ..params import PRESETS, Params, as_params
 from .base import Answers, CheckFailed
 
 __all__ = [
+    "CAUGHT_IN_WORDS",
     "FASTER_RULE",
     "as_array",
     "as_gain",
@@ -44,8 +45,18 @@ _MAX_MESSAGE = 300
 
 
 def rng_for(label: str) -> np.random.Generator:
-    """A generator seeded from a label, so that a check draws the same cases on every run."""
-    return np.random.default_rng(zlib.crc32(label.encode()))
+    """The generator a check draws its unseen cases from, for one `label`.
+
+    While the sandboxed grader grades a submission, the draws are keyed by the course secret,
+    the assignment, the label and the student (:mod:`pendlab.grading.secret`): cases of the
+    student's own, the same at a regrade, unknown without the secret. Anywhere else — a
+    self-check with ``hidden=True`` in the student's kernel, the book — they come from a public
+    seed made from the label alone: the same cases everywhere, and *not* the graded ones.
+    """
+    from .secret import keyed_rng
+
+    keyed = keyed_rng(label)
+    return keyed if keyed is not None else np.random.default_rng(zlib.crc32(label.encode()))
 
 
 def unseen_params(rng: np.random.Generator, n: int) -> list[Params]:
@@ -317,36 +328,39 @@ def reference_run(
     return x, u, sol.status == 1
 
 
-#: Upright and at rest, on (v, φ, ω): the cart's speed, the angle and its rate.
-AT_REST = np.array([0.05, 0.01, 0.05])
-
-
 def catch_outcome(
     p: Params | str,
     K: NDArray,
     x0: Any,
     *,
     u_max: float | None = None,
-    t_final: float = 15.0,
+    t_final: float = criteria.CATCH_HORIZON,
 ) -> str:
     """How u = −K x (saturated at `u_max`) ends on the nonlinear model from x0, by `t_final`.
 
     Returns
     -------
     str
-        ``"caught"``: the rod never falls and at `t_final` it is upright and at rest,
-        |φ| < 0.01 rad, |ω| < 0.05 rad/s, with the cart's speed |v| < 0.05 m/s (the cart's
-        position is not required back at 0: with strong friction an LQR loop can bring it back
-        on a time scale of tens of seconds);
+        ``"caught"`` in the course's one sense (:mod:`pendlab.criteria`): the rod never falls
+        and at `t_final` it is upright and still, |φ| < 0.01 rad, |ω| < 0.05 rad/s;
         ``"fell"``: the rod fell (|φ| reached π/2);
         ``"ran away"``: the cart left |r| < 100 m with the rod still up;
-        ``"unsettled"``: the rod stayed up but is not upright and at rest at `t_final` — the
+        ``"unsettled"``: the rod stayed up but is not upright and still at `t_final` — the
         loop is too slow (or keeps oscillating).
     """
     sol, _ = _solve(p, x0, np.array([0.0, t_final]), np.asarray(K, dtype=float), u_max)
     if sol.status == 1:
         return "fell" if sol.t_events[0].size else "ran away"
-    return "caught" if bool(np.all(np.abs(sol.y[1:, -1]) < AT_REST)) else "unsettled"
+    phi, omega = sol.y[2, -1], sol.y[3, -1]
+    settled = abs(phi) < criteria.UPRIGHT_ANGLE and abs(omega) < criteria.STILL_RATE
+    return "caught" if settled else "unsettled"
+
+
+#: The criterion in words, for messages.
+CAUGHT_IN_WORDS = (
+    f"upright and still after the run (|φ| < {criteria.UPRIGHT_ANGLE:g} rad, "
+    f"|ω| < {criteria.STILL_RATE:g} rad/s) without ever falling"
+)
 
 
 def converges(
@@ -355,7 +369,7 @@ def converges(
     x0: Any,
     *,
     u_max: float | None = None,
-    t_final: float = 15.0,
+    t_final: float = criteria.CATCH_HORIZON,
 ) -> bool:
     """Whether u = −K x (saturated at `u_max`) catches the rod of the nonlinear model from x0:
     :func:`catch_outcome` is ``"caught"``."""

@@ -69,6 +69,13 @@ def layout() -> Layout:
         sys.prefix,
         os.path.dirname(os.path.realpath(sys.executable)),
     ]
+    # Directories the import path holds beyond the prefixes (a .pth file's, an editable
+    # install's), but never the current directory or one above it: that is the course.
+    here = os.path.realpath(os.getcwd())
+    for entry in sys.path:
+        path = os.path.realpath(entry or ".")
+        if os.path.isdir(path) and path != "/" and not (here + "/").startswith(path + "/"):
+            wanted.append(path)
     for path in wanted:
         path = os.path.realpath(path)
         if not any(path == b or path.startswith(b.rstrip("/") + "/") for b in result.binds):

@@ -46,9 +46,9 @@ def _require_catch(p, K, angles, who: str) -> None:
             )
         if outcome == "unsettled":
             raise CheckFailed(
-                f"{who} keeps the rod of {start} up, but it is not upright and at rest after "
-                f"{T_CAUGHT:g} s (|φ| < 0.01 rad, |ω| < 0.05 rad/s, |v| < 0.05 m/s): the loop is "
-                "too slow — place its poles further left"
+                f"{who} keeps the rod of {start} up, but it is not upright and still after "
+                f"{T_CAUGHT:g} s (|φ| < 0.01 rad, |ω| < 0.05 rad/s): the loop is too slow — "
+                "place its poles further left"
             )
 
 
@@ -130,8 +130,10 @@ def check_simulate_feedback(answers, hidden):
         )
 
 
-#: The starts the design must catch, at rest at the origin; hidden: also unseen parameters.
-DESIGN_ANGLES = (0.2, 0.5, -0.5)
+#: The starts the design must catch, at rest at the origin: from 0.9 rad the placed gain of
+#: exercise 2 loses the heavy rod of preset C, while LQR with Q = I, R = 1 catches it from
+#: ±1.0 rad on every preset and on unseen parameters (tests/test_checks.py).
+DESIGN_ANGLES = (0.5, 0.9, -0.9)
 
 
 @graded_check(
@@ -139,10 +141,10 @@ DESIGN_ANGLES = (0.2, 0.5, -0.5)
     "catching_gain",
     points=2,
     names=("catching_gain",),
-    description="catching_gain(p) catches the nonlinear pendulum from |φ0| = 0.5 rad",
+    description="catching_gain(p) catches the nonlinear pendulum from |φ0| = 0.9 rad",
 )
 def check_catching_gain(answers, hidden):
-    for p in parameter_sets(f"{ASSIGNMENT}/design", hidden):
+    for p in parameter_sets(f"{ASSIGNMENT}/design", hidden, visible=("A", "C")):
         where = f"for {describe(p)}"
         K = as_gain(call(answers, "catching_gain", p, context=where), f"catching_gain {where}")
         _require_catch(p, K, DESIGN_ANGLES, "K")

@@ -46,7 +46,7 @@ def _where(p, design, u_max) -> str:
     "simulate_saturated",
     points=3,
     names=("simulate_saturated",),
-    description="simulate_saturated(p, K, x0, u_max, t) clips the force and follows the model",
+    description="simulate_saturated(p, K, x0, u_max, t) is the loop u = sat(−K x) on the model",
 )
 def check_simulate_saturated(answers, hidden):
     t = np.linspace(0.0, 10.0, 501)
@@ -74,15 +74,23 @@ def check_simulate_saturated(answers, hidden):
         if not np.allclose(u, np.clip(-(K @ x)[0], -u_max, u_max), rtol=1e-3, atol=1e-3 * u_max):
             raise CheckFailed(f"U is not the saturated force sat(−K x) of your own run {where}")
         reference, _, _ = reference_run(p, x0, t, K=K, u_max=u_max)
-        if not np.all(np.abs(x - reference) <= 1e-3 * (1.0 + np.abs(reference))):
+        if np.all(np.abs(x - reference) <= 1e-3 * (1.0 + np.abs(reference))):
+            continue
+        unsaturated, _, _ = reference_run(p, x0, t, K=K)
+        if np.all(np.abs(x - unsaturated) <= 1e-3 * (1.0 + np.abs(unsaturated))):
             raise CheckFailed(
-                f"your saturated loop {where} departs from the nonlinear model under "
-                "u = sat(−K x) — check the model, the clipping and the tolerances"
+                f"your plant is driven by the unsaturated force −K x {where}: the Saturation "
+                "block belongs between the gain and the plant, so the plant gets sat(−K x)"
             )
+        raise CheckFailed(
+            f"your saturated loop {where} departs from the nonlinear model under "
+            "u = sat(−K x) — check the model, the clipping and the tolerances"
+        )
 
 
 def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) -> float:
-    """The grader's bisection: the largest φ0 (at rest) that u = sat(−K x) still catches."""
+    """The grader's bisection: the largest φ0 (at rest) that u = sat(−K x) still catches, as
+    the lower end of the final interval (an angle known to be caught)."""
     low, high = 0.0, np.pi / 2
     if not converges(p, K, [0.0, 0.0, 1e-3, 0.0], u_max=u_max, t_final=T_FINAL):
         return 0.0
@@ -92,7 +100,7 @@ def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) 
             low = middle
         else:
             high = middle
-    return 0.5 * (low + high)
+    return low
 
 
 @graded_check(
@@ -105,8 +113,7 @@ def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) 
 def check_largest_angle(answers, hidden):
     cases = [(PRESETS["A"], "lqr", 2.0)]
     if hidden:
-        cases += [(PRESETS["A"], "place", 5.0), (PRESETS["B"], "place", 5.0)]
-        cases += [(_unseen(), "lqr", 3.0)]
+        cases += [(PRESETS["B"], "place", 5.0), (_unseen(), "lqr", 3.0)]
     for p, design, u_max in cases:
         K = gain(p, design)
         where = _where(p, design, u_max)
@@ -122,9 +129,9 @@ def check_largest_angle(answers, hidden):
             continue
         if angle > expected:
             raise CheckFailed(
-                f"the saturated loop does not catch the rod from your angle {where}: is the "
-                "force clipped to ±u_max in your runs, and do you use the notebook's test of "
-                "'caught' after 15 s?"
+                f"the saturated loop does not catch the rod from your angle {where}: do you "
+                "decide with `caught` after T_FINAL = 15 s of simulate_saturated, and return "
+                "the lower end of the final interval?"
             )
         raise CheckFailed(
             f"the saturated loop still catches the rod from angles larger than yours {where} — "

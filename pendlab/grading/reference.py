@@ -108,6 +108,11 @@ def lqr_gain(p, Q, R):
 def simulate_feedback(p, K, x0, t):
     """The nonlinear loop u = −K x from x0 at the times t, (4, len(t))."""
     K = _gain(K)
+
+    def falls(_t, x):
+        return criteria.FALL_ANGLE - abs(x[2])
+
+    falls.terminal = True
     solution = solve_ivp(
         lambda _t, x: dynamics(x, -(K @ x).item(), p),
         (t[0], t[-1]),
@@ -115,6 +120,7 @@ def simulate_feedback(p, K, x0, t):
         t_eval=t,
         rtol=1e-8,
         atol=1e-8,
+        events=falls,
     )
     return solution.y
 
@@ -137,6 +143,10 @@ def simulate_saturated(p, K, x0, u_max, t):
     def force(x):
         return np.clip(-(K @ x), -u_max, u_max)
 
+    def falls(_t, x):
+        return criteria.FALL_ANGLE - abs(x[2])
+
+    falls.terminal = True  # a lost rod is not followed: fewer columns come back
     solution = solve_ivp(
         lambda _t, x: dynamics(x, force(x).item(), p),
         (t[0], t[-1]),
@@ -144,6 +154,7 @@ def simulate_saturated(p, K, x0, u_max, t):
         t_eval=t,
         rtol=1e-8,
         atol=1e-10,
+        events=falls,
     )
     return solution.y, force(solution.y)[0]
 
@@ -197,11 +208,13 @@ def output_feedback_gains(p):
     return control.place(A, B, [-1, -2, -3, -4]), control.place(A.T, C.T, [-5, -6, -7, -8]).T
 
 
-def observed_loop(p, K, L, x0, t, w, eta, *, rtol=1e-9, atol=1e-11):
-    """The observed loop of exercise 6 on the nonlinear plant, noise interpolated on t.
+def observed_loop(p, K, L, x0, t, w, eta, *, rtol=1e-10, atol=1e-12):
+    """The grader's run of exercise 6's observed loop on the nonlinear plant.
 
-    y = C x + η, u = −K x̂ + w on the plant, the observer fed y and the commanded −K x̂;
-    x̂(0) = 0. Returns (X, Xhat, U) at the times t, or shorter arrays if the run failed.
+    y = C x + η, u = −K x̂ + w on the plant, the observer fed y and the commanded −K x̂, x̂(0) = 0;
+    the noise w (N,) and η (2, N) interpolated linearly between the times t. Integrated interval
+    by interval, where the noise is a straight line and the right-hand side smooth, so a tight
+    tolerance costs little. Returns (X, Xhat, U) at the times t; shorter if the rod fell.
     """
     A, B, C = _upright(p)
     K = _gain(K)
@@ -209,19 +222,29 @@ def observed_loop(p, K, L, x0, t, w, eta, *, rtol=1e-9, atol=1e-11):
     t = np.asarray(t, dtype=float)
     w = np.asarray(w, dtype=float).reshape(-1)
     eta = np.asarray(eta, dtype=float).reshape(2, -1)
+    b = B[:, 0]
+    z = np.concatenate([np.asarray(x0, dtype=float), np.zeros(4)])
+    states = [z]
+    for i in range(t.size - 1):
+        t0, t1 = t[i], t[i + 1]
+        w0, w_slope = w[i], (w[i + 1] - w[i]) / (t1 - t0)
+        e0, e_slope = eta[:, i], (eta[:, i + 1] - eta[:, i]) / (t1 - t0)
 
-    def rhs(time, z):
-        x, xhat = z[:4], z[4:]
-        command = -(K @ xhat).item()
-        y = C @ x + np.array([np.interp(time, t, eta[0]), np.interp(time, t, eta[1])])
-        xhat_dot = A @ xhat + B[:, 0] * command + L @ (y - C @ xhat)
-        return np.concatenate([dynamics(x, command + np.interp(time, t, w), p), xhat_dot])
+        def rhs(time, z, t0=t0, w0=w0, w_slope=w_slope, e0=e0, e_slope=e_slope):
+            x, xhat = z[:4], z[4:]
+            command = -(K[0] @ xhat)
+            y = C @ x + e0 + e_slope * (time - t0)
+            plant = dynamics(x, command + w0 + w_slope * (time - t0), p)
+            return np.concatenate([plant, A @ xhat + b * command + L @ (y - C @ xhat)])
 
-    z0 = np.concatenate([np.asarray(x0, dtype=float), np.zeros(4)])
-    solution = solve_ivp(rhs, (t[0], t[-1]), z0, t_eval=t, rtol=rtol, atol=atol, method="DOP853")
-    X, Xhat = solution.y[:4], solution.y[4:]
-    U = -(K @ Xhat)[0] + w[: Xhat.shape[1]]
-    return X, Xhat, U
+        segment = solve_ivp(rhs, (t0, t1), z, method="DOP853", rtol=rtol, atol=atol)
+        z = segment.y[:, -1]
+        if not segment.success or abs(z[2]) >= criteria.FALL_ANGLE:
+            break
+        states.append(z)
+    Z = np.array(states).T
+    X, Xhat = Z[:4], Z[4:]
+    return X, Xhat, -(K @ Xhat)[0] + w[: Z.shape[1]]
 
 
 @_reference("simulate_output_feedback")
