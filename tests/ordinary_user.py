@@ -110,3 +110,13 @@ def give_to_ordinary_user(path: str) -> None:
         os.chown(root, *ids)
         for name in files:
             os.chown(os.path.join(root, name), *ids)
+
+
+def user_directory() -> str:
+    """A new directory in /tmp the ordinary user owns (root's pytest directories are private)."""
+    import tempfile
+
+    path = tempfile.mkdtemp(prefix="pendlab-as-user-")
+    os.chmod(path, 0o755)
+    give_to_ordinary_user(path)
+    return path

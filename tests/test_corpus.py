@@ -8,8 +8,10 @@ or write outside its folder; every one gets a row in the gradebook.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import sqlite3
+import sys
 
 import nbformat
 import pytest
@@ -123,3 +125,33 @@ def test_the_batch_refuses_a_course_without_the_sandboxed_pipeline(tmp_path):
     (tmp_path / "submitted" / "alice" / PLACE).mkdir(parents=True)
     with pytest.raises(RuntimeError, match="does not install the sandboxed pipeline"):
         grade_class(tmp_path, jobs=1, progress=None)
+
+
+def test_the_corpus_scores_the_same_when_the_grader_is_not_root(course, batch):
+    """The whole corpus again, graded by an ordinary user: bwrap's user namespace."""
+    from ordinary_user import give_to_ordinary_user, run_as_ordinary_user, user_directory
+
+    result, _ = batch
+    where = user_directory()
+    try:
+        copy = os.path.join(where, "course")
+        shutil.copytree(course, copy, ignore=shutil.ignore_patterns("autograded"))
+        give_to_ordinary_user(where)
+        script = (
+            "import json, sys\n"
+            "from pendlab.grading.batch import grade_class\n"
+            f"result = grade_class({copy!r}, {[PLACE, MODEL]!r}, jobs=2, progress=None)\n"
+            "print(json.dumps({'fatal': result.fatal, 'scores': "
+            "[[a, s, v] for (a, s), v in result.scores().items()]}))\n"
+        )
+        done = run_as_ordinary_user(
+            [sys.executable, "-c", script],
+            cwd=copy,
+            env={"PATH": os.environ.get("PATH", "/usr/bin:/bin"), "LANG": "C.UTF-8"},
+        )
+        assert done.returncode == 0, done.stderr[-5000:]
+        report = json.loads(done.stdout.strip().splitlines()[-1])
+        assert not report["fatal"]
+        assert {(a, s): v for a, s, v in report["scores"]} == result.scores()
+    finally:
+        shutil.rmtree(where, ignore_errors=True)

@@ -411,15 +411,12 @@ def test_refusals_name_the_cause_and_the_fix(monkeypatch, tmp_path):
 def user_dir():
     """A directory the ordinary user owns, outside root's private temporary directories."""
     import shutil
-    import tempfile
 
-    from ordinary_user import give_to_ordinary_user
+    from ordinary_user import user_directory
 
     if os.environ.get("PENDLAB_TEST_ORDINARY_USER"):
         pytest.skip("already running as the ordinary user")
-    path = tempfile.mkdtemp(prefix="pendlab-as-user-")
-    os.chmod(path, 0o755)
-    give_to_ordinary_user(path)
+    path = user_directory()
     yield Path(path)
     shutil.rmtree(path, ignore_errors=True)
 
