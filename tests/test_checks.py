@@ -48,7 +48,7 @@ def observability_matrix(p):
 
 
 def observer_poles(controller_poles):
-    return [2.5 * min(controller_poles) - k for k in range(4)]
+    return [2.5 * min(np.real(controller_poles)) - k for k in range(4)]
 
 
 def invpend(x, u, p):
@@ -546,6 +546,44 @@ def test_observer_poles_must_beat_the_fastest_controller_pole():
         observer_poles=lambda _: [-5, -6, -7, -8],
     )
     fails("05-observer", "observer_poles", False, "4", observer_poles=lambda poles: [-10])
+
+
+def test_complex_controller_poles_are_named_when_min_fails_on_them():
+    def with_min(controller_poles):
+        return [2.5 * min(controller_poles) - k for k in range(4)]
+
+    run("05-observer", "observer_poles", False, observer_poles=with_min)
+    fails(
+        "05-observer",
+        "observer_poles",
+        True,
+        r"controller_poles may be complex \(here \[-1\+0.8j, -1-0.8j",
+        observer_poles=with_min,
+    )
+
+
+def test_a_slow_observer_pole_is_shown_with_the_controllers():
+    fails(
+        "05-observer",
+        "observer_poles",
+        False,
+        r"your poles \[-5, -6, -7, -0.5\] for the controller poles \[-1, -2, -3, -4\]",
+        observer_poles=lambda c: [-5.0, -6.0, -7.0, -0.5],
+    )
+
+
+def test_observability_blocks_in_the_wrong_order_are_named():
+    def swapped(p):
+        O = observability_matrix(p)
+        return np.vstack([O[2:4], O[0:2], O[4:]])
+
+    fails(
+        "05-observer",
+        "observability_matrix",
+        False,
+        "rows 1–2 should be C but are CA",
+        observability_matrix=swapped,
+    )
 
 
 def test_faster_means_every_observer_pole_left_of_every_controller_pole():

@@ -42,10 +42,29 @@ def check_observability_matrix(answers, hidden):
             raise CheckFailed(f"{what} has shape (4, 8); expected (8, 4) — did you transpose?")
         if O.shape != (8, 4):
             raise CheckFailed(f"{what} has shape {O.shape}; expected (8, 4): C, CA, CA², CA³")
-        if not np.allclose(O, control.obsv(A, C), rtol=1e-6, atol=1e-9):
-            raise CheckFailed(
-                f"{what} is not [C; CA; CA²; CA³] with the A and C of the upright linearisation"
-            )
+        expected = control.obsv(A, C)
+        if not np.allclose(O, expected, rtol=1e-6, atol=1e-9):
+            raise CheckFailed(f"{what}: {_first_wrong_block(O, expected)}")
+
+
+_POWERS = ("C", "CA", "CA²", "CA³")
+
+
+def _first_wrong_block(O, expected) -> str:
+    """Which 2 × 4 block of O is wrong, and what it equals instead, if it is another block."""
+    for k in range(4):
+        mine = O[2 * k : 2 * k + 2]
+        if np.allclose(mine, expected[2 * k : 2 * k + 2], rtol=1e-6, atol=1e-9):
+            continue
+        rows = f"rows {2 * k + 1}–{2 * k + 2}"
+        for j in range(4):
+            if j != k and np.allclose(mine, expected[2 * j : 2 * j + 2], rtol=1e-6, atol=1e-9):
+                return (
+                    f"{rows} should be {_POWERS[k]} but are {_POWERS[j]} — stack the blocks in the "
+                    "order C, CA, CA², CA³"
+                )
+        return f"{rows} should be {_POWERS[k]} of the upright linearisation's A and C"
+    return "it is not [C; CA; CA²; CA³]"  # pragma: no cover - some block differs
 
 
 def _diagnose(L, p, A, C, poles):
@@ -85,7 +104,23 @@ def check_observer_gain(answers, hidden):
 
 #: Controller pole sets the observer's poles must beat.
 CONTROLLER_POLES = ((-1.0, -2.0, -3.0, -4.0),)
-OTHER_CONTROLLER_POLES = ((-0.5, -1.0, -1.5, -2.0), (-2.0, -4.0, -6.0, -9.0))
+#: Hidden: slower, faster, and complex poles as LQR gives them (the task says they may be).
+OTHER_CONTROLLER_POLES = (
+    (-0.5, -1.0, -1.5, -2.0),
+    (-2.0, -4.0, -6.0, -9.0),
+    (-1.0 + 0.8j, -1.0 - 0.8j, -3.5 + 1.2j, -3.5 - 1.2j),
+)
+
+
+def _show(poles) -> str:
+    return (
+        "["
+        + ", ".join(
+            f"{complex(p).real:.3g}" + (f"{complex(p).imag:+.3g}j" if complex(p).imag else "")
+            for p in poles
+        )
+        + "]"
+    )
 
 
 def _poles(value, what):
@@ -112,14 +147,23 @@ def _poles(value, what):
 def check_observer_poles(answers, hidden):
     cases = CONTROLLER_POLES + (OTHER_CONTROLLER_POLES if hidden else ())
     for controller in cases:
-        answer = call(answers, "observer_poles", list(controller))
+        try:
+            answer = call(answers, "observer_poles", list(controller))
+        except CheckFailed as failure:
+            if "TypeError" in str(failure) and "complex" in str(failure):
+                raise CheckFailed(
+                    f"{failure} — controller_poles may be complex (here {_show(controller)}): "
+                    "compare their real parts, np.real(controller_poles)"
+                ) from None
+            raise
         poles = _poles(answer, "observer_poles(controller_poles)")
+        shown = f"your poles {_show(poles)} for the controller poles {_show(controller)}"
         if np.max(poles.real) >= 0:
-            raise CheckFailed("some observer poles are not stable: every real part must be < 0")
+            raise CheckFailed(f"some observer poles are not stable ({shown}): every real part < 0")
         if not observer_is_faster(poles, controller):
             raise CheckFailed(
-                f"some observer poles are not faster than the controller's: {FASTER_RULE}, "
-                "for any controller_poles"
+                f"some observer poles are not faster than the controller's ({shown}). Faster "
+                f"means: {FASTER_RULE}"
             )
         if np.any(np.abs(poles.imag) > 0) and not poles_match(poles, np.conj(poles)):
             raise CheckFailed("complex observer poles must come in conjugate pairs")
