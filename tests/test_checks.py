@@ -948,6 +948,37 @@ def test_the_kalman_gain_beats_the_placed_observer_on_every_case_drawn():
         assert kalman < 0.9 * placed, (p, kalman / placed)
 
 
+def test_the_graders_observed_loop_agrees_with_a_tight_adaptive_integration():
+    # observed_loop integrates with classical Runge–Kutta between the grid points, where the
+    # interpolated noise is a straight line; compare with DOP853 at rtol = 1e-12 per interval.
+    from pendlab.grading.ex06_output_feedback import SIM_GRID, X0, _placed
+    from pendlab.grading.reference import observed_loop
+
+    p = PRESETS["B"]
+    K, L = _placed(p)
+    t = SIM_GRID
+    noise = pendlab.noise_sequences(t, actuator=0.3, sensor=(2e-3, 2e-3), seed=5)
+    X, Xhat, _ = observed_loop(p, K, L, X0, t, noise.w, noise.eta)
+    A, B, C = _linear(p)
+    z = np.r_[X0, np.zeros(4)]
+    tight = [z]
+    for i in range(t.size - 1):
+
+        def rhs(time, z, i=i):
+            s = (time - t[i]) / (t[i + 1] - t[i])
+            w = noise.w[i] + s * (noise.w[i + 1] - noise.w[i])
+            eta = noise.eta[:, i] + s * (noise.eta[:, i + 1] - noise.eta[:, i])
+            x, xhat = z[:4], z[4:]
+            u = -(K @ xhat).item()
+            observer = A @ xhat + B[:, 0] * u + L @ (C @ x + eta - C @ xhat)
+            return np.r_[pendlab.dynamics(x, u + w, p), observer]
+
+        z = solve_ivp(rhs, (t[i], t[i + 1]), z, method="DOP853", rtol=1e-12, atol=1e-14).y[:, -1]
+        tight.append(z)
+    tight = np.array(tight).T
+    np.testing.assert_allclose(np.r_[X, Xhat], tight, rtol=1e-6, atol=1e-7)
+
+
 def test_block_diagram_routes_pass():
     namespace = {"np": np, "control": control, "pendlab": pendlab}
     exec(block_diagrams.SIMULATE_SATURATED, namespace)

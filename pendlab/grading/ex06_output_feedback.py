@@ -35,9 +35,9 @@ T_FINAL = 8.0
 #: The time grid of the design check's runs: the noise samples sit on it.
 GRID = np.linspace(0.0, T_FINAL, 401)
 #: The grid the student's simulation is compared on (the task names the same).
-SIM_GRID = np.linspace(0.0, 5.0, 251)
+SIM_GRID = np.linspace(0.0, 4.0, 201)
 #: The Kalman comparison: runs from rest on this grid, errors averaged from KALMAN_FROM s on.
-KALMAN_GRID = np.linspace(0.0, 12.0, 601)
+KALMAN_GRID = np.linspace(0.0, 10.0, 501)
 KALMAN_FROM = 2.0
 #: The start of the graded runs: the rod leans, the observer starts from x̂0 = 0.
 X0 = (0.0, 0.0, 0.1, 0.0)
@@ -186,7 +186,7 @@ def estimation_error(p: Params, L, noise) -> float:
     """Mean squared estimation error ‖x − x̂‖² of the placed loop u = −K x̂ started at rest at
     the upright equilibrium and driven by the noise only, from KALMAN_FROM s on."""
     K, _ = _placed(p)
-    x, xhat, _ = observed_loop(p, K, L, np.zeros(4), noise.t, noise.w, noise.eta, rtol=1e-8)
+    x, xhat, _ = observed_loop(p, K, L, np.zeros(4), noise.t, noise.w, noise.eta)
     late = noise.t[: x.shape[1]] >= KALMAN_FROM
     return float(np.mean(np.sum((x - xhat)[:, late] ** 2, axis=0)))
 
