@@ -16,6 +16,7 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+import block_diagrams
 import control
 import numpy as np
 import pytest
@@ -119,7 +120,122 @@ def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
             },
             {"observer_gain"},
         ),
+        # A check grades one function: a wrong invpend costs invpend's points only.
+        "wrong-invpend": (
+            "01-nonlinear-model",
+            {
+                "answer_invpend": (
+                    "def invpend(x, u, p):\n"
+                    "    return pendlab.dynamics(x, -u, p)  # the force pushes the wrong way\n"
+                    "\n"
+                    "import pendlab\n"
+                )
+            },
+            {"invpend"},
+        ),
+        "delegates-the-loop": (
+            "04-saturation",
+            {
+                "answer_simulate_saturated": (
+                    "from pendlab.simulate import simulate\n"
+                    "\n"
+                    "def simulate_saturated(p, K, x0, u_max, t):\n"
+                    "    run = simulate(p, x0, t[-1], K=K, u_max=u_max, t_eval=t, rtol=1e-8,"
+                    " atol=1e-10)\n"
+                    "    return run.x, run.u\n"
+                )
+            },
+            {"simulate_saturated"},
+        ),
+        "saturates-after-the-plant": (
+            "04-saturation",
+            {
+                "answer_simulate_saturated": (
+                    "def simulate_saturated(p, K, x0, u_max, t):\n"
+                    "    K = np.asarray(K).reshape(1, 4)\n"
+                    "    rhs = lambda _t, x: pendlab.dynamics(x, -(K @ x).item(), p)\n"
+                    "    falls = lambda _t, x: np.pi / 2 - abs(x[2])\n"
+                    "    falls.terminal = True\n"
+                    "    X = solve_ivp(\n"
+                    "        rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10, events=falls\n"
+                    "    ).y\n"
+                    "    return X, np.clip(-(K @ X)[0], -u_max, u_max)\n"
+                )
+            },
+            {"simulate_saturated"},
+        ),
+        "observer-without-noise": (
+            "06-output-feedback",
+            {"answer_simulate_output_feedback": _observed_loop(observer_y="C @ x")},
+            {"simulate_output_feedback"},
+        ),
+        "gain-on-the-state": (
+            "06-output-feedback",
+            {"answer_simulate_output_feedback": _observed_loop(feedback="x")},
+            {"simulate_output_feedback"},
+        ),
+        "noise-on-the-state": (
+            "06-output-feedback",
+            {"answer_simulate_output_feedback": _observed_loop(noisy_state=True)},
+            {"simulate_output_feedback"},
+        ),
+        "transposed-l-in-the-design": (
+            "06-output-feedback",
+            {
+                "answer_output_feedback_gains": (
+                    "def output_feedback_gains(p):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    K = control.place(sys.A, sys.B, [-1, -2, -3, -4])\n"
+                    "    return K, control.place(sys.A.T, sys.C.T, [-5, -6, -7, -8])\n"
+                )
+            },
+            {"output_feedback_gains"},
+        ),
+        # The second route, python-control blocks: full marks.
+        "blocks-04": (
+            "04-saturation",
+            {
+                "answer_simulate_saturated": block_diagrams.SIMULATE_SATURATED,
+                # input_output_response has no events: a lost rod is followed to the end, so the
+                # ungraded comparison is kept to one small start.
+                "answer_compare": 'print(largest_angle(PRESETS["B"], gains(PRESETS["B"])["lqr"], 2.0))\n',
+            },
+            set(),
+        ),
+        "blocks-06": (
+            "06-output-feedback",
+            {"answer_simulate_output_feedback": block_diagrams.SIMULATE_OUTPUT_FEEDBACK},
+            set(),
+        ),
     }
+
+
+def _observed_loop(*, feedback="xhat", observer_y="y", noisy_state=False) -> str:
+    """Exercise 6's loop as a student writes it, with one of the typical mistakes."""
+    perturb = "        x = x + np.array([e[0], 0.0, e[1], 0.0])\n" if noisy_state else ""
+    measured = "C @ x" if noisy_state else "C @ x + e"
+    return (
+        "def simulate_output_feedback(p, K, L, x0, t, w, eta):\n"
+        "    sys = pendlab.linearize(p)\n"
+        "    A, B, C = sys.A, sys.B, sys.C\n"
+        "    K = np.asarray(K).reshape(1, 4)\n"
+        "\n"
+        "    def rhs(time, z):\n"
+        "        x, xhat = z[:4], z[4:]\n"
+        "        e = np.array([np.interp(time, t, eta[0]), np.interp(time, t, eta[1])])\n"
+        f"{perturb}"
+        f"        u = -(K @ {feedback}).item()\n"
+        f"        y = {measured}\n"
+        f"        y_observer = {observer_y}\n"
+        "        xhat_dot = A @ xhat + B[:, 0] * u + L @ (y_observer - C @ xhat)\n"
+        "        force = u + np.interp(time, t, w)\n"
+        "        return np.concatenate([pendlab.dynamics(x, force, p), xhat_dot])\n"
+        "\n"
+        "    z = solve_ivp(rhs, (t[0], t[-1]), np.r_[x0, np.zeros(4)], t_eval=t, rtol=1e-7,"
+        " atol=1e-9).y\n"
+        f"    U = -(K @ z[{'4:' if feedback == 'xhat' else ':4'}])[0] + w\n"
+        "    return z[:4], z[4:], U\n"
+    )
 
 
 MISTAKES = _mistakes()
