@@ -157,7 +157,8 @@ def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
                     "    falls = lambda _t, x: np.pi / 2 - abs(x[2])\n"
                     "    falls.terminal = True\n"
                     "    X = solve_ivp(\n"
-                    "        rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10, events=falls\n"
+                    "        rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10,\n"
+                    "        events=falls,\n"
                     "    ).y\n"
                     "    return X, np.clip(-(K @ X)[0], -u_max, u_max)\n"
                 )
@@ -198,7 +199,9 @@ def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
                 "answer_simulate_saturated": block_diagrams.SIMULATE_SATURATED,
                 # input_output_response has no events: a lost rod is followed to the end, so the
                 # ungraded comparison is kept to one small start.
-                "answer_compare": 'print(largest_angle(PRESETS["B"], gains(PRESETS["B"])["lqr"], 2.0))\n',
+                "answer_compare": (
+                    'print(largest_angle(PRESETS["B"], gains(PRESETS["B"])["lqr"], 2.0))\n'
+                ),
             },
             set(),
         ),
