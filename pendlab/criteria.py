@@ -2,10 +2,11 @@
 
 A run **catches** the rod when
 
-1. the rod never falls: |φ(t)| < π/2 over the whole run;
-2. the cart stays on its track: |r(t)| ≤ track/2 over the whole run, when a track length is
+1. the rod never falls: ``|φ(t)|`` < π/2 over the whole run;
+2. the cart stays on its track: ``|r(t)|`` ≤ track/2 over the whole run, when a track length is
    given (without one, only a run that diverges counts as leaving);
-3. at the end the rod is upright and still: |φ(t_end)| < 0.01 rad and |ω(t_end)| < 0.05 rad/s.
+3. at the end the rod is upright and still: ``|φ(t_end)|`` < 0.01 rad and
+   ``|ω(t_end)|`` < 0.05 rad/s.
 
 The cart need not be back at r = 0 or at rest at the end: LQR with Q = I, R = 1 on presets B
 and C has a cart mode near −0.1 1/s, so the rod is upright within seconds while the cart creeps
@@ -32,11 +33,11 @@ __all__ = [
     "outcomes",
 ]
 
-#: |φ| at which the rod has fallen [rad].
+#: ``|φ|`` at which the rod has fallen [rad].
 FALL_ANGLE = math.pi / 2
-#: |φ| below which the rod is upright at the end of a run [rad].
+#: ``|φ|`` below which the rod is upright at the end of a run [rad].
 UPRIGHT_ANGLE = 0.01
-#: |ω| below which the rod is still at the end of a run [rad/s].
+#: ``|ω|`` below which the rod is still at the end of a run [rad/s].
 STILL_RATE = 0.05
 #: How long the book and the exercises simulate before deciding [s].
 CATCH_HORIZON = 15.0
@@ -84,7 +85,7 @@ def outcomes(
     Parameters
     ----------
     phi_peak, r_peak : array_like
-        max |φ| [rad] and max |r| [m] over each run.
+        max ``|φ|`` [rad] and max ``|r|`` [m] over each run.
     phi_end, omega_end : array_like
         φ [rad] and ω [rad/s] at the end of each run.
     diverged : array_like of bool, default False

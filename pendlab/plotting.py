@@ -332,7 +332,7 @@ def plot_region_of_attraction(
     ax.set_ylabel("ω0 [rad/s]")
     ax.legend(
         handles=[
-            Patch(color=colours(1.0), label="stabilised"),
+            Patch(color=colours(1.0), label="caught"),
             Patch(color=colours(0.0), label="lost"),
         ],
         loc="upper right",

@@ -169,7 +169,8 @@ class SimulationBatch:
     ``x_final``, shape (4, N)
         Each trace's last state (at t_final, or where it diverged).
     ``peak``, shape (4, N)
-        Each trace's largest |r|, |v|, |φ|, |ω| over the run (up to where it diverged).
+        Each trace's largest ``|r|``, ``|v|``, ``|φ|``, ``|ω|`` over the run (up to where it
+        diverged).
     ``params``, ``u_max``, ``message``
         The parameters, the saturation limit [N] or None, and a summary in words.
     """
