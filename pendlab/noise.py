@@ -23,13 +23,13 @@ __all__ = ["NoiseSequences", "noise_sequences"]
 class NoiseSequences:
     """Actuator and sensor noise sampled on a uniform time grid.
 
-    Attributes
-    ----------
-    t : ndarray, shape (N,)
+    Its fields:
+
+    ``t`` (ndarray, shape (N,))
         The grid [s].
-    w : ndarray, shape (N,)
+    ``w`` (ndarray, shape (N,))
         Actuator noise [N], added to the force: u = −K x̂ + w.
-    eta : ndarray, shape (2, N)
+    ``eta`` (ndarray, shape (2, N))
         Sensor noise on (r, φ) [m, rad], added to the outputs: y = C x + η.
     actuator, sensor
         The standard deviations the samples were drawn with.

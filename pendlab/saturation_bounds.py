@@ -1,16 +1,16 @@
 """What a force limit allows: the bound set by the unstable mode, and a Lyapunov certificate.
 
-Two sets of states for the saturated loop u = sat(−K x), |u| ≤ u_max, on the linearised model
+Two sets of states for the saturated loop u = sat(−K x), ``|u|`` ≤ u_max, on the linearised model
 ẋ = A x + B u (chapter 6):
 
 - **The unstable mode's bound** (an outer limit, for every controller). Let λ > 0 be the one
   unstable eigenvalue of A and w its left eigenvector, wᵀA = λ wᵀ. The mode z = wᵀx obeys
-  ż = λ z + wᵀB u whatever the other states do, so with |u| ≤ u_max it can only be brought back
-  while |z| < |wᵀB| u_max / λ. Outside that slab no admissible force stops z from growing.
+  ż = λ z + wᵀB u whatever the other states do, so with ``|u|`` ≤ u_max it can only be brought back
+  while ``|z|`` < ``|wᵀB|`` u_max / λ. Outside that slab no admissible force stops z from growing.
   :func:`unstable_mode_bound` returns it as an :class:`UnstableModeBound`.
 - **A Lyapunov level set** (an inner set, for one gain). With P from the Lyapunov equation
   (A − BK)ᵀ P + P (A − BK) = −Q, the ellipsoid xᵀ P x ≤ c with c = u_max² / (K P⁻¹ Kᵀ) is the
-  largest level set on which |K x| ≤ u_max: there the saturation is inactive, V = xᵀ P x
+  largest level set on which ``|K x|`` ≤ u_max: there the saturation is inactive, V = xᵀ P x
   decreases along the linear loop, so every start in it stays in it and converges.
   :func:`lyapunov_level_set` returns it as a :class:`LyapunovLevelSet`.
 
@@ -86,18 +86,19 @@ def _states(x, n: int) -> NDArray[np.float64]:
 
 @dataclass(frozen=True, eq=False)
 class UnstableModeBound:
-    """The slab |wᵀx| < |wᵀB| u_max / λ outside which no force |u| ≤ u_max can save the loop.
+    """The slab ``|wᵀx|`` < ``|wᵀB|`` u_max / λ outside which no force ``|u|`` ≤ u_max can save
+    the loop.
 
-    Attributes
-    ----------
-    eigenvalue : float
+    Its fields:
+
+    ``eigenvalue`` (float)
         λ, the unstable (real, positive) eigenvalue of A [1/s].
-    w : ndarray, shape (n,)
+    ``w`` (ndarray, shape (n,))
         Its left eigenvector, wᵀA = λ wᵀ, scaled so that its last entry is 1 (for the pendulum
         z = wᵀx = w_v v + λ φ + ω); unit length instead if the last entry is zero.
-    input_gain : float
+    ``input_gain`` (float)
         wᵀB, how the force drives the mode.
-    u_max : float
+    ``u_max`` (float)
         The force limit [N].
     """
 
@@ -108,7 +109,8 @@ class UnstableModeBound:
 
     @property
     def level(self) -> float:
-        """|wᵀB| u_max / λ, the largest |wᵀx| from which the mode can still be turned back."""
+        """``|wᵀB|`` u_max / λ, the largest ``|wᵀx|`` from which the mode can still be turned
+        back."""
         return abs(self.input_gain) * self.u_max / self.eigenvalue
 
     def mode(self, x: ArrayLike) -> NDArray[np.float64] | float:
@@ -117,7 +119,7 @@ class UnstableModeBound:
         return float(z) if np.ndim(z) == 0 else z
 
     def contains(self, x: ArrayLike) -> NDArray[np.bool_] | bool:
-        """Whether |wᵀx| < level: True where a force within the limit can still turn z back."""
+        """Whether ``|wᵀx|`` < level: True where a force within the limit can still turn z back."""
         inside = np.abs(self.mode(x)) < self.level
         return bool(inside) if np.ndim(inside) == 0 else inside
 
@@ -150,7 +152,7 @@ def unstable_mode_bound(A: ArrayLike, B: ArrayLike, u_max: float) -> UnstableMod
     Returns
     -------
     UnstableModeBound
-        λ, w, wᵀB and the level |wᵀB| u_max / λ.
+        λ, w, wᵀB and the level ``|wᵀB|`` u_max / λ.
 
     Raises
     ------
@@ -195,19 +197,19 @@ def unstable_mode_bound(A: ArrayLike, B: ArrayLike, u_max: float) -> UnstableMod
 
 @dataclass(frozen=True, eq=False)
 class LyapunovLevelSet:
-    """The ellipsoid xᵀ P x ≤ c inside the linear region |K x| ≤ u_max of u = sat(−K x).
+    """The ellipsoid xᵀ P x ≤ c inside the linear region ``|K x|`` ≤ u_max of u = sat(−K x).
 
-    Attributes
-    ----------
-    P : ndarray, shape (n, n)
+    Its fields:
+
+    ``P`` (ndarray, shape (n, n))
         The solution of (A − BK)ᵀ P + P (A − BK) = −Q, symmetric positive definite.
-    level : float
-        c = u_max² / (K P⁻¹ Kᵀ), the largest level whose set stays inside |K x| ≤ u_max.
-    K : ndarray, shape (1, n)
+    ``level`` (float)
+        c = u_max² / (K P⁻¹ Kᵀ), the largest level whose set stays inside ``|K x|`` ≤ u_max.
+    ``K`` (ndarray, shape (1, n))
         The gain of u = −K x.
-    Q : ndarray, shape (n, n)
+    ``Q`` (ndarray, shape (n, n))
         The right-hand side used for P.
-    u_max : float
+    ``u_max`` (float)
         The force limit [N].
     """
 
