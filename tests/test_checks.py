@@ -979,6 +979,33 @@ def test_the_graders_observed_loop_agrees_with_a_tight_adaptive_integration():
     np.testing.assert_allclose(np.r_[X, Xhat], tight, rtol=1e-6, atol=1e-7)
 
 
+@pytest.mark.slow
+def test_the_suggested_design_holds_every_unseen_set_the_design_check_may_draw():
+    # The design check draws its unseen set per student: the design the task suggests must stay
+    # inside the settling bands with a margin on every set the draw admits, with fresh noise.
+    from pendlab.grading import ex06_output_feedback as ex06
+    from pendlab.grading.reference import observed_loop
+
+    rng = np.random.default_rng(2027)
+    drawn = 0
+    while drawn < 40:
+        p = helpers.unseen_params(rng, 1)[0]
+        A, _, _ = _linear(p)
+        if np.max(np.linalg.eigvals(A).real) > ex06.FASTEST_FALL:
+            continue
+        drawn += 1
+        K, L = output_feedback_gains(p)
+        sensor, actuator = ex06.DESIGN_NOISE
+        noise = pendlab.noise_sequences(
+            ex06.GRID, actuator=actuator, sensor=sensor, seed=int(rng.integers(2**31))
+        )
+        x, xhat, _ = observed_loop(p, K, L, ex06.X0, ex06.GRID, noise.w, noise.eta)
+        late = ex06.GRID >= ex06.T_FINAL - 3.0
+        assert x.shape[1] == ex06.GRID.size, p
+        assert np.all(np.max(np.abs(x[:, late]), axis=1) < 0.8 * ex06.SETTLED), p
+        assert np.all(np.max(np.abs(x - xhat)[:, late], axis=1) < 0.8 * ex06.ESTIMATED), p
+
+
 def test_block_diagram_routes_pass():
     namespace = {"np": np, "control": control, "pendlab": pendlab}
     exec(block_diagrams.SIMULATE_SATURATED, namespace)

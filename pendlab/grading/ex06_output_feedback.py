@@ -76,6 +76,29 @@ def _placed(p: Params):
     return K, L
 
 
+#: The design check's unseen parameter sets have an upright rod that falls no faster than
+#: e^{6 t} (the unstable eigenvalue of A at most 6 1/s): with noise of fixed size, a rod that falls
+#: much faster (a short rod on a light cart) cannot be held within the settling band by the
+#: designs the task suggests, whatever the student does right (tests/test_checks.py measures it).
+FASTEST_FALL = 6.0
+#: The design check's noise, (σ_r, σ_φ) and σ_w: with it the design the task suggests (poles
+#: {−1 … −4} and {−5 … −8}) stays inside the bands with a margin of 1.6 on every case drawn —
+#: the worst of 200 unseen sets reaches 0.63 of a band, of 30 noise draws on preset A 0.40.
+DESIGN_NOISE = ((0.0005, 0.0005), 0.05)
+
+
+def design_cases(hidden: bool) -> list[Params]:
+    """The parameter sets of the design check: presets, and one unseen set (hidden)."""
+    sets = parameter_sets(f"{ASSIGNMENT}/gains", hidden, n_unseen=0)
+    if hidden:
+        rng = rng_for(f"{ASSIGNMENT}/gains")
+        while len(sets) < len(PRESETS) + 1:
+            p = unseen_params(rng, 1)[0]
+            if np.max(np.linalg.eigvals(linear_model(p)[0]).real) <= FASTEST_FALL:
+                sets.append(p)
+    return sets
+
+
 @graded_check(
     ASSIGNMENT,
     "output_feedback_gains",
@@ -84,8 +107,8 @@ def _placed(p: Params):
     description="with your K and L the noisy nonlinear loop settles and the estimate converges",
 )
 def check_output_feedback_gains(answers, hidden):
-    noise = _noise(f"{ASSIGNMENT}/gains/noise")
-    for p in parameter_sets(f"{ASSIGNMENT}/gains", hidden, n_unseen=1):
+    for p in design_cases(hidden):
+        noise = _noise(f"{ASSIGNMENT}/gains/noise/{describe(p)}", *DESIGN_NOISE)
         K, L = _gains(answers, p)
         A, B, C = linear_model(p)
         where = f"for {describe(p)}"
