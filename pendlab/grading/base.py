@@ -223,3 +223,8 @@ def run_check(
         raise ValueError(f"{assignment} has no graded check {grade_id!r}") from None
     graded.run(namespace, hidden=hidden)
     print(f"✓ {graded.description}")
+    if hidden:
+        from . import secret
+
+        if not secret.grading():
+            print(secret.PUBLIC_NOTICE)
