@@ -70,11 +70,13 @@ def layout() -> Layout:
         os.path.dirname(os.path.realpath(sys.executable)),
     ]
     # Directories the import path holds beyond the prefixes (a .pth file's, an editable
-    # install's), but never the current directory or one above it: that is the course.
+    # install's), but never the current directory, one above it or one inside it: that is the
+    # course (its own modules, a checks folder on the grader's path, are the grader's alone).
     here = os.path.realpath(os.getcwd())
     for entry in sys.path:
         path = os.path.realpath(entry or ".")
-        if os.path.isdir(path) and path != "/" and not (here + "/").startswith(path + "/"):
+        course = (here + "/").startswith(path + "/") or (path + "/").startswith(here + "/")
+        if os.path.isdir(path) and path != "/" and not course:
             wanted.append(path)
     for path in wanted:
         path = os.path.realpath(path)

@@ -268,7 +268,14 @@ def test_no_student_code_ran_in_the_grader_or_saw_the_course(course, graded):
         course / "autograded" / "gradebook-writer" / ASSIGNMENT / "toy.ipynb", as_version=4
     )
     outputs = json.dumps([cell.get("outputs", []) for cell in autograded.cells])
-    assert "SAW" not in outputs
+    # What the cell printed: the traceback of the failed write quotes its own source line.
+    printed = "".join(
+        output.get("text", "")
+        for cell in autograded.cells
+        for output in cell.get("outputs", [])
+        if output.get("output_type") == "stream"
+    )
+    assert "SAW" not in printed
     assert "OperationalError" in outputs
 
 
@@ -288,8 +295,13 @@ def test_grading_refuses_to_run_unconfined_when_confinement_fails(course, graded
     shutil.copytree(course, clone, ignore=shutil.ignore_patterns("autograded", "feedback"))
     config = (clone / "nbgrader_config.py").read_text().replace(str(course), str(clone))
     (clone / "nbgrader_config.py").write_text(config)
+    # A bubblewrap that cannot set up its namespaces, as in a container that forbids them.
+    fake = tmp_path / "bin" / "bwrap"
+    fake.parent.mkdir()
+    fake.write_text("#!/bin/sh\necho 'bwrap: No permissions to create new namespace' >&2\nexit 1\n")
+    fake.chmod(0o755)
     env_path = os.environ.get("PATH", "")
-    os.environ["PATH"] = str(tmp_path)  # no `unshare` anywhere
+    os.environ["PATH"] = f"{fake.parent}:{env_path}"
     try:
         done = subprocess.run(
             [sys.executable, "-m", "nbgrader", "autograde", ASSIGNMENT, "--student", "honest"],
