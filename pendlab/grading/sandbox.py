@@ -809,7 +809,9 @@ class _Child:
         process.wait()
         for stream in (process.stdin, process.stdout):
             if stream is not None:
-                stream.close()
+                # Closing flushes what is still buffered for a child that is gone.
+                with contextlib.suppress(BrokenPipeError, OSError):
+                    stream.close()
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
