@@ -351,9 +351,8 @@ def catch_outcome(
     sol, _ = _solve(p, x0, np.array([0.0, t_final]), np.asarray(K, dtype=float), u_max)
     if sol.status == 1:
         return "fell" if sol.t_events[0].size else "ran away"
-    phi, omega = sol.y[2, -1], sol.y[3, -1]
-    settled = abs(phi) < criteria.UPRIGHT_ANGLE and abs(omega) < criteria.STILL_RATE
-    return "caught" if settled else "unsettled"
+    # The events stopped a fall; what is left is the course's criterion on the final state.
+    return str(criteria.outcomes(0.0, 0.0, sol.y[2, -1], sol.y[3, -1]))
 
 
 #: The criterion in words, for messages.

@@ -69,6 +69,26 @@ def _gain(K) -> np.ndarray:
     return np.asarray(K, dtype=float).reshape(1, 4)
 
 
+def _until_fall(p, force, x0, t, *, atol):
+    """The nonlinear loop u = force(x) at the times t (rtol = 1e-8), stopped when the rod falls:
+    a lost rod is not followed, so fewer columns come back."""
+
+    def falls(_t, x):
+        return criteria.FALL_ANGLE - abs(x[2])
+
+    falls.terminal = True
+    solution = solve_ivp(
+        lambda _t, x: dynamics(x, force(x), p),
+        (t[0], t[-1]),
+        x0,
+        t_eval=t,
+        rtol=1e-8,
+        atol=atol,
+        events=falls,
+    )
+    return solution.y
+
+
 # --- exercise 1 ----------------------------------------------------------------------------
 
 
@@ -108,21 +128,7 @@ def lqr_gain(p, Q, R):
 def simulate_feedback(p, K, x0, t):
     """The nonlinear loop u = −K x from x0 at the times t, (4, len(t))."""
     K = _gain(K)
-
-    def falls(_t, x):
-        return criteria.FALL_ANGLE - abs(x[2])
-
-    falls.terminal = True
-    solution = solve_ivp(
-        lambda _t, x: dynamics(x, -(K @ x).item(), p),
-        (t[0], t[-1]),
-        x0,
-        t_eval=t,
-        rtol=1e-8,
-        atol=1e-8,
-        events=falls,
-    )
-    return solution.y
+    return _until_fall(p, lambda x: -(K @ x).item(), x0, t, atol=1e-8)
 
 
 @_reference("catching_gain")
@@ -143,20 +149,8 @@ def simulate_saturated(p, K, x0, u_max, t):
     def force(x):
         return np.clip(-(K @ x), -u_max, u_max)
 
-    def falls(_t, x):
-        return criteria.FALL_ANGLE - abs(x[2])
-
-    falls.terminal = True  # a lost rod is not followed: fewer columns come back
-    solution = solve_ivp(
-        lambda _t, x: dynamics(x, force(x).item(), p),
-        (t[0], t[-1]),
-        x0,
-        t_eval=t,
-        rtol=1e-8,
-        atol=1e-10,
-        events=falls,
-    )
-    return solution.y, force(solution.y)[0]
+    X = _until_fall(p, lambda x: force(x).item(), x0, t, atol=1e-10)
+    return X, force(X)[0]
 
 
 @_reference("largest_angle")
