@@ -24,7 +24,6 @@ Formgrader, manual grading, feedback and export are nbgrader's own and unchanged
 from __future__ import annotations
 
 import os
-import re
 import sys
 import time
 from typing import Any
@@ -42,9 +41,17 @@ from .secret import course_secret, grading_draws
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
 
-_HIDDEN = re.compile(
-    r"^[ \t]*### BEGIN HIDDEN TESTS.*?^[ \t]*### END HIDDEN TESTS[^\n]*\n?", re.M | re.S
-)
+
+def _without_hidden_tests(cell: NotebookNode, hidden: ClearHiddenTests) -> str:
+    """A test cell's source as ``generate_assignment`` releases it: without its hidden tests.
+
+    `hidden` is nbgrader's own preprocessor made with the course's configuration, so the regions
+    are those between its ``ClearHiddenTests.begin_test_delimeter`` and ``end_test_delimeter``
+    (nbgrader's spelling), nbgrader's defaults unless the course sets them.
+    """
+    released = nbformat.v4.new_code_cell(cell.source, metadata=cell.metadata)
+    hidden.preprocess_cell(released, ResourcesDict(), 0)
+    return released.source
 
 
 def configure(c: Any) -> None:
@@ -105,6 +112,7 @@ class _Source:
         self.by_cell_id: dict[str, str] = {}
         self.by_source: dict[str, str] = {}
         self.order: list[str] = []
+        hidden = ClearHiddenTests(config=config)
         for cell in self.nb.cells:
             meta = cell.metadata.get("nbgrader", {})
             grade_id = meta.get("grade_id")
@@ -116,7 +124,7 @@ class _Source:
                 self.by_cell_id[cell["id"]] = grade_id
             if _is_test(meta, cell.cell_type):
                 # A release notebook shows the test without its hidden region.
-                self.by_source[_normalise(_HIDDEN.sub("", cell.source))] = grade_id
+                self.by_source[_normalise(_without_hidden_tests(cell, hidden))] = grade_id
                 self.by_source[_normalise(cell.source)] = grade_id
 
     def is_test(self, grade_id: str) -> bool:
