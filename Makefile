@@ -65,7 +65,10 @@ bench: $(STAMP)
 # The exercises: exercises/ is generated from solutions/; grading goes through one script.
 # The course secret the hidden cases are drawn from (.pendlab-grading-secret, mode 600,
 # git-ignored) is made here if missing; PENDLAB_GRADING_SECRET takes its place when set.
+# The registered checks define the test cells' grade_ids and points: pendlab.grading.release
+# writes them into solutions/ first (and refuses a test cell or a check without the other).
 release: $(STAMP)
+	$(BIN)/python -m pendlab.grading.release
 	@for id in $(notdir $(wildcard solutions/0*)); do \
 		nbgrader generate_assignment --force $$id || exit 1; done
 	@$(BIN)/python -c "from pendlab.grading.secret import course_secret; course_secret('.')"

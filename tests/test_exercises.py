@@ -1,4 +1,4 @@
-"""The exercise notebooks: registry and cells agree, solutions run fast, blank releases fail softly.
+"""The exercise notebooks: as the registry makes them, solutions run fast, blanks fail softly.
 
 The release notebooks' equality with a fresh ``nbgrader generate_assignment`` is tested with real
 nbgrader in ``test_nbgrader_roundtrip.py``.
@@ -6,11 +6,10 @@ nbgrader in ``test_nbgrader_roundtrip.py``.
 
 from __future__ import annotations
 
-import re
-
 import pytest
 from nbgrader_helpers import (
     EXERCISES,
+    ROOT,
     SOLUTIONS,
     autograded_tests,
     cell_errors,
@@ -20,17 +19,11 @@ from nbgrader_helpers import (
     read,
 )
 
-from pendlab.grading import ASSIGNMENTS, checks_for
+from pendlab.grading import ASSIGNMENTS
 from pendlab.grading.checks import FASTER_RULE
+from pendlab.grading.release import release
 
 WRITTEN = list(ASSIGNMENTS)
-TEST_CELL = re.compile(
-    r"^from pendlab\.grading import run_check\n\n"
-    r'run_check\("(?P<a>[^"]+)", "(?P<g>[^"]+)", globals\(\)\)\n'
-    r"### BEGIN HIDDEN TESTS\n"
-    r'run_check\("(?P=a)", "(?P=g)", globals\(\), hidden=True\)\n'
-    r"### END HIDDEN TESTS$"
-)
 
 
 def test_every_notebook_directory_is_an_assignment():
@@ -40,15 +33,10 @@ def test_every_notebook_directory_is_an_assignment():
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)
-def test_autograded_cells_and_registry_agree(assignment):
-    nb = read(notebook_path(SOLUTIONS, assignment))
-    registered = {gid: check.points for gid, check in checks_for(assignment).items()}
-    assert autograded_tests(nb) == registered
-    for cell in nbgrader_cells(nb, grade=True, solution=False):
-        match = TEST_CELL.match(cell.source)
-        assert match, f"test cell {cell.metadata.nbgrader['grade_id']} has an unexpected body"
-        assert match["a"] == assignment
-        assert match["g"] == cell.metadata.nbgrader["grade_id"]
+def test_the_committed_solutions_are_what_the_release_step_makes_of_them(assignment):
+    # The registry defines the test cells' grade_ids and points, and the release step refuses a
+    # test cell or a check without the other (test_release.py); here it has nothing to write.
+    assert release(ROOT, [assignment], check=True) == []
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)
