@@ -23,8 +23,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import pendlab
-from pendlab import model
-from pendlab.simulate import region_of_attraction, simulate
+from pendlab import kernel, model, region_of_attraction, simulate
 
 PRESET = "A"
 P = pendlab.PRESETS[PRESET]
@@ -61,20 +60,15 @@ def rhs_model(t, x):
     return model.dynamics(x, -(K @ x).item(), P)
 
 
+C = model.coefficients(P)
+k0, k1, k2, k3 = k.tolist()
+
+
 def rhs_tight(t, x):
-    """A careful hand-written right-hand side: (11) in plain floats, constants inline."""
+    """A careful hand-written right-hand side: plain floats, the parameters' constants computed
+    once, (11) from pendlab's generated kernel."""
     r, v, phi, w = x.tolist()
-    u = -(k[0] * r + k[1] * v + k[2] * phi + k[3] * w)
-    s, c = math.sin(phi), math.cos(phi)
-    q = 4.0 * (P.M + P.m) - 3.0 * P.m * c * c
-    return [
-        v,
-        (4.0 * P.m * P.l * s * w * w - 3.0 * P.m * P.g * s * c - 4.0 * P.b * v + 4.0 * u) / q,
-        w,
-        3.0
-        / (P.l * q)
-        * (-P.m * P.l * s * c * w * w + (P.M + P.m) * P.g * s + P.b * c * v - c * u),
-    ]
+    return kernel.rates(C, v, phi, w, -(k0 * r + k1 * v + k2 * phi + k3 * w))
 
 
 def by_hand(rhs, t_eval=None):
@@ -130,17 +124,8 @@ def rhs_model_saturated(t, x):
 
 def rhs_tight_saturated(t, x):
     r, v, phi, w = x.tolist()
-    u = min(max(-(k[0] * r + k[1] * v + k[2] * phi + k[3] * w), -U_MAX), U_MAX)
-    s, c = math.sin(phi), math.cos(phi)
-    q = 4.0 * (P.M + P.m) - 3.0 * P.m * c * c
-    return [
-        v,
-        (4.0 * P.m * P.l * s * w * w - 3.0 * P.m * P.g * s * c - 4.0 * P.b * v + 4.0 * u) / q,
-        w,
-        3.0
-        / (P.l * q)
-        * (-P.m * P.l * s * c * w * w + (P.M + P.m) * P.g * s + P.b * c * v - c * u),
-    ]
+    u = min(max(-(k0 * r + k1 * v + k2 * phi + k3 * w), -U_MAX), U_MAX)
+    return kernel.rates(C, v, phi, w, u)
 
 
 def per_start_loop(phis, omegas, rhs=rhs_model_saturated):

@@ -11,12 +11,13 @@ from .model import dynamics, energy, equilibrium, f, g, linearize, nlsys
 from .noise import noise_sequences
 from .observer import kalman_gain, luenberger_gain
 from .params import PRESETS, Params, as_params
-from .simulate import Simulation  # binds pendlab.simulate to the module, not the function
+from .simulation import Simulation, SimulationBatch, region_of_attraction, simulate, simulate_many
 
 __all__ = [
     "PRESETS",
     "Params",
     "Simulation",
+    "SimulationBatch",
     "as_gain",
     "as_params",
     "catch_outcome",
@@ -32,7 +33,10 @@ __all__ = [
     "luenberger_gain",
     "nlsys",
     "noise_sequences",
+    "region_of_attraction",
     "saturate",
+    "simulate",
+    "simulate_many",
 ]
 
 __version__ = "0.1.0"

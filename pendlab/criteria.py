@@ -80,7 +80,7 @@ def outcomes(
 ) -> NDArray[np.str_]:
     """The outcome of each run from its summary: peaks over the run and the final angle, rate.
 
-    The form for integrators that keep only a summary (:func:`pendlab.simulate.simulate_many`).
+    The form for integrators that keep only a summary (:func:`pendlab.simulate_many`).
 
     Parameters
     ----------

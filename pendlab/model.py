@@ -2,19 +2,20 @@
 
 State x = (r, v, φ, ω): cart position [m], cart velocity [m/s], the rod's angle from the
 upward vertical, clockwise positive [rad], and its angular velocity [rad/s]. Input u = F, the
-horizontal force on the cart [N]. The functions implement the lecture's (1)/(12) directly in
-numpy, vectorised over columns, so that a batch of states costs one call.
+horizontal force on the cart [N]. The functions compute the lecture's (1)/(12), vectorised over
+columns so that a batch of states costs one call; the arithmetic is
+:mod:`pendlab.kernel`, generated from :mod:`pendlab.derivation`.
 """
 
 from __future__ import annotations
 
 import functools
-import math
 
 import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernel
 from .params import Params, as_params
 
 __all__ = [
@@ -64,9 +65,15 @@ def _input(u: ArrayLike, x: NDArray[np.float64]) -> NDArray[np.float64] | float:
     raise ValueError(f"u must be {expected} for x of shape {x.shape}; got shape {u.shape}")
 
 
-def _q(cos_phi, p: Params):
-    """q = 4(M+m) − 3 m cos²φ, the common denominator of (11)."""
-    return 4.0 * (p.M + p.m) - 3.0 * p.m * cos_phi**2
+@functools.lru_cache(maxsize=128)
+def coefficients(p: Params) -> tuple[float, ...]:
+    """The constants of the kernel's (11) for one parameter set (:func:`pendlab.kernel.rates`)."""
+    return kernel.coefficients(p.M, p.m, p.l, p.g, p.b)
+
+
+def _stacked(entries, x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The kernel's 4 entries as an array of x's shape (constant entries broadcast)."""
+    return np.stack([np.broadcast_to(np.asarray(e, dtype=float), x.shape[1:]) for e in entries])
 
 
 def f(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
@@ -86,17 +93,8 @@ def f(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """
     p = as_params(p)
     x = _state(x)
-    _, v, phi, omega = x
-    sin_phi, cos_phi = np.sin(phi), np.cos(phi)
-    q = _q(cos_phi, p)
-    sin_2phi = 2.0 * sin_phi * cos_phi
-    cart = (4.0 * p.m * p.l * sin_phi * omega**2 - 1.5 * p.m * p.g * sin_2phi - 4.0 * p.b * v) / q
-    rod = (
-        3.0
-        / (p.l * q)
-        * (-0.5 * p.m * p.l * sin_2phi * omega**2 + (p.M + p.m) * p.g * sin_phi + p.b * cos_phi * v)
-    )
-    return np.stack([v, cart, omega, rod]).astype(float, copy=False)
+    drift, _ = kernel.drift_and_input(coefficients(p), x[1], x[2], x[3], np.sin, np.cos)
+    return _stacked(drift, x)
 
 
 def g(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
@@ -118,51 +116,8 @@ def g(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """
     p = as_params(p)
     x = _state(x)
-    cos_phi = np.cos(x[2])
-    q = _q(cos_phi, p)
-    zero = np.zeros_like(cos_phi)
-    return np.stack([zero, 4.0 / q, zero, -3.0 * cos_phi / (p.l * q)])
-
-
-@functools.lru_cache(maxsize=128)
-def coefficients(p: Params) -> tuple[float, ...]:
-    """The constants of (11) for the plain-float kernel :func:`scalar_dynamics`, for one `p`.
-
-    (q0, q1, a1, a2, a3, b0, b1, b2, b3) with q = q0 − q1 cos²φ,
-    v̇ = (a1 sinφ ω² − a2 sinφ cosφ − a3 v + 4u)/q and
-    ω̇ = (b0/q)(−b1 sinφ cosφ ω² + b2 sinφ + b3 cosφ v − cosφ u).
-    """
-    total = p.M + p.m
-    return (
-        4.0 * total,
-        3.0 * p.m,
-        4.0 * p.m * p.l,
-        3.0 * p.m * p.g,
-        4.0 * p.b,
-        3.0 / p.l,
-        p.m * p.l,
-        total * p.g,
-        p.b,
-    )
-
-
-def scalar_dynamics(
-    c: tuple[float, ...], v: float, phi: float, omega: float, u: float
-) -> tuple[float, float, float, float]:
-    """ẋ = f(x) + g(x)u of (11) in plain floats, for the right-hand sides of integrators.
-
-    `c` is :func:`coefficients` of the parameters; the cart's position does not enter.
-    """
-    q0, q1, a1, a2, a3, b0, b1, b2, b3 = c
-    s = math.sin(phi)
-    co = math.cos(phi)
-    q = q0 - q1 * co * co
-    return (
-        v,
-        (a1 * s * omega * omega - a2 * s * co - a3 * v + 4.0 * u) / q,
-        omega,
-        b0 / q * (-b1 * s * co * omega * omega + b2 * s + b3 * co * v - co * u),
-    )
+    _, inputs = kernel.drift_and_input(coefficients(p), x[1], x[2], x[3], np.sin, np.cos)
+    return _stacked(inputs, x)
 
 
 def dynamics(x: ArrayLike, u: ArrayLike, p: Params | str) -> NDArray[np.float64]:
@@ -190,10 +145,10 @@ def dynamics(x: ArrayLike, u: ArrayLike, p: Params | str) -> NDArray[np.float64]
     p = as_params(p)
     x = _state(x)
     u = _input(u, x)
-    if x.ndim == 1:  # one state: the plain-float kernel, several times faster than the arrays
+    if x.ndim == 1:  # one state: plain floats, several times faster than numpy on 4 numbers
         _, v, phi, omega = x.tolist()
-        return np.array(scalar_dynamics(coefficients(p), v, phi, omega, u))
-    return f(x, p) + g(x, p) * u
+        return np.array(kernel.rates(coefficients(p), v, phi, omega, u))
+    return np.stack(kernel.rates(coefficients(p), x[1], x[2], x[3], u, np.sin, np.cos))
 
 
 def energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
@@ -216,14 +171,7 @@ def energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
     """
     p = as_params(p)
     x = _state(x)
-    _, v, phi, omega = x
-    cos_phi = np.cos(phi)
-    e = (
-        0.5 * (p.M + p.m) * v**2
-        + p.m * p.l * cos_phi * v * omega
-        + (2.0 / 3.0) * p.m * p.l**2 * omega**2
-        + p.m * p.g * p.l * cos_phi
-    )
+    e = np.asarray(kernel.energy(p.M, p.m, p.l, p.g, x[1], x[2], x[3], np.cos), dtype=float)
     return e.item() if x.ndim == 1 else e
 
 
@@ -255,6 +203,17 @@ def equilibrium(at: str = "upright") -> NDArray[np.float64]:
     return np.array([0.0, 0.0, _equilibrium_angle(at), 0.0])
 
 
+_LINEARISATIONS = {"upright": kernel.upright_matrices, "hanging": kernel.hanging_matrices}
+
+
+def linear_matrices(p: Params, at: str = "upright") -> tuple[NDArray, NDArray]:
+    """(A, B) of :func:`linearize` as arrays, for callers that hold a validated `p`."""
+    _equilibrium_angle(at)
+    A, B = _LINEARISATIONS[at](p.M, p.m, p.l, p.g, p.b)
+    # Without friction −4b/d is −0.0; adding 0.0 makes it print as 0.
+    return np.array(A) + 0.0, np.array(B)
+
+
 def linearize(p: Params | str, at: str = "upright"):
     """The centred linear model x̄̇ = A x̄ + B u, y = C x̄, around an equilibrium.
 
@@ -282,19 +241,7 @@ def linearize(p: Params | str, at: str = "upright"):
         If `at` is neither name.
     """
     p = as_params(p)
-    s = np.cos(_equilibrium_angle(at)).round()
-    d = 4.0 * p.M + p.m
-    A = np.array(
-        [
-            [0.0, 1.0, 0.0, 0.0],
-            [0.0, -4.0 * p.b / d, -3.0 * p.m * p.g / d, 0.0],
-            [0.0, 0.0, 0.0, 1.0],
-            [0.0, 3.0 * s * p.b / (p.l * d), 3.0 * s * (p.M + p.m) * p.g / (p.l * d), 0.0],
-        ]
-    )
-    B = np.array([[0.0], [4.0 * p.l], [0.0], [-3.0 * s]]) / (p.l * d)
-    # Without friction −4b/d is −0.0; adding 0.0 makes it print as 0.
-    A += 0.0
+    A, B = linear_matrices(p, at)
     return control.ss(
         A,
         B,

@@ -4,9 +4,9 @@ Only (r, φ) is measured (y = C x), so the feedback of exercise 6 runs on an est
 of shape (4, 2) makes the error e = x − x̂ of the linear model follow ė = (A − LC) e (exercise 5).
 python-control designs L by duality (``control.place`` on (Aᵀ, Cᵀ)) or as a Kalman filter
 (``control.lqe``); this module wraps those two calls in the course's shapes and provides the
-observer objects :func:`pendlab.simulate.simulate` runs.
+observer objects :func:`pendlab.simulate` runs.
 
-**The observer protocol.** :func:`~pendlab.simulate.simulate` accepts any object with
+**The observer protocol.** :func:`~pendlab.simulate` accepts any object with
 
 - ``derivative(t, xhat, u, y) -> dxhat/dt`` (shape (4,)) for a continuous-time loop, and
 - for a sampled loop with sample time Ts, either ``discretize(Ts)`` returning a discrete
@@ -104,7 +104,7 @@ def kalman_gain(
     The sensor noise is η, not v: v is the cart's velocity throughout the course. The filter is
     continuous-time, so w and η are white noise described by their *intensities* E[w(t) w(s)ᵀ] =
     QN δ(t − s) (power spectral densities, in unit² · s), not by variances. A Gaussian sample
-    of standard deviation σ held constant for τ seconds, as :func:`pendlab.simulate.simulate`
+    of standard deviation σ held constant for τ seconds, as :func:`pendlab.simulate`
     draws its noise (τ = ``noise_period``), has at low frequencies the intensity σ² τ.
 
     Parameters
@@ -174,6 +174,10 @@ class LuenbergerObserver:
         """The eigenvalues of A − LC, sorted."""
         return np.sort_complex(np.linalg.eigvals(self._F).astype(complex))
 
+    def linear_parts(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray]:
+        """(A − LC, b, L) of dx̂/dt = (A − LC) x̂ + b u + L y, with b the column of B; copies."""
+        return self._F.copy(), self._b.copy(), self.L.copy()
+
     def derivative(self, t: float, xhat: ArrayLike, u: float, y: ArrayLike) -> NDArray[np.float64]:
         """dx̂/dt = (A − LC) x̂ + B u + L y."""
         return self._F @ xhat + self._b * u + self.L @ y
@@ -241,7 +245,7 @@ class DiscreteLuenbergerObserver:
 
 
 def as_observer(observer, p):
-    """An observer object for :func:`~pendlab.simulate.simulate`: a gain L of shape (4, 2)
+    """An observer object for :func:`~pendlab.simulate`: a gain L of shape (4, 2)
     becomes a :class:`LuenbergerObserver` on the upright linearisation of `p`; an object with
     ``derivative``, ``discretize`` or ``update`` is returned as it is."""
     if any(hasattr(observer, name) for name in ("derivative", "discretize", "update")):

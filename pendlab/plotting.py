@@ -1,7 +1,7 @@
 """Plots of simulations: Scope-like responses, the cart–pendulum drawn and animated, and maps of
 the region of attraction.
 
-Everything here reads :class:`pendlab.simulate.Simulation` records; nothing in the model or the
+Everything here reads :class:`pendlab.Simulation` records; nothing in the model or the
 simulation imports this module. Figures are made with pyplot so that they show in notebooks;
 :func:`animate` closes its figure so that a notebook shows only the animation.
 """
@@ -18,7 +18,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch, Rectangle
 from numpy.typing import ArrayLike
 
 from .params import Params, as_params
-from .simulate import Simulation
+from .simulation import Simulation
 
 __all__ = [
     "CartPoleDrawing",
@@ -34,7 +34,7 @@ _ESTIMATE_STYLE = {"linestyle": "--", "linewidth": 1.2}
 def _check_simulation(sim) -> Simulation:
     if not isinstance(sim, Simulation):
         raise TypeError(
-            f"expected a pendlab.simulate.Simulation (from simulate), got {type(sim).__name__}"
+            f"expected a pendlab.Simulation (from simulate), got {type(sim).__name__}"
         )
     if sim.t.size == 0:
         raise ValueError("the simulation holds no points to plot")
@@ -51,7 +51,7 @@ def plot_response(sim: Simulation, *, figsize: tuple[float, float] = (7.0, 6.0))
     Parameters
     ----------
     sim : Simulation
-        A result of :func:`pendlab.simulate.simulate`.
+        A result of :func:`pendlab.simulate`.
     figsize : tuple of float, default (7, 6)
         Figure size in inches.
 
@@ -300,7 +300,7 @@ def plot_region_of_attraction(
     ----------
     roa : array_like of bool, shape (len(phi0), len(omega0))
         ``roa[i, j]`` for the start (0, 0, phi0[i], omega0[j]), as
-        :func:`pendlab.simulate.region_of_attraction` returns it.
+        :func:`pendlab.region_of_attraction` returns it.
     phi0, omega0 : array_like
         The grid's initial angles [rad] and angular velocities [rad/s], increasing.
     ax : matplotlib.axes.Axes, optional

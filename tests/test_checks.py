@@ -16,10 +16,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pendlab
-from pendlab import PRESETS, Params
+from pendlab import PRESETS, Params, simulate
 from pendlab.grading import ASSIGNMENTS, CheckFailed, checks_for
 from pendlab.grading import checks as helpers
-from pendlab.simulate import simulate
 
 
 def _linear(p):
@@ -685,7 +684,7 @@ def test_catch_outcome_tells_caught_fallen_runaway_and_unsettled_apart():
     assert outcome([-1, -2, -3, -4], 0.5) == "caught"
     assert outcome([-0.3, -0.4, -0.5, -0.6], 0.2) == "unsettled"
     assert outcome([-0.2, -0.3, -0.4, -0.5], 1.0) == "fell"
-    assert outcome([-0.2, -0.3, -0.4, -0.5], 0.5) == "ran away"
+    assert outcome([-0.2, -0.3, -0.4, -0.5], 0.5) == "diverged"
     assert helpers.converges("A", place_gain("A", [-1, -2, -3, -4]), [0, 0, 0.5, 0])
     assert not helpers.converges("A", place_gain("A", [-0.3, -0.4, -0.5, -0.6]), [0, 0, 0.2, 0])
 
@@ -775,7 +774,7 @@ def test_a_saturated_loop_that_delegates_to_pendlab_simulate_is_told_to_build_it
         "04-saturation",
         "simulate_saturated",
         False,
-        "pendlab.simulate.simulate is not available here: exercise 4 asks you to build this loop",
+        "pendlab.simulate is not available here: exercise 4 asks you to build this loop",
         simulate_saturated=delegated,
     )
 

@@ -50,7 +50,7 @@ def test_batches_have_one_outcome_per_run():
 def test_lqr_slow_cart_mode_is_caught_within_the_horizon():
     # LQR with Q = I, R = 1 on preset B leaves a cart mode near −0.1 1/s: the rod is up long
     # before the cart is home, and that is a catch.
-    from pendlab.simulate import simulate
+    from pendlab import simulate
 
     lin = pendlab.linearize("B")
     K, _, E = control.lqr(lin.A, lin.B, np.eye(4), 1.0)

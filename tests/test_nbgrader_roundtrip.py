@@ -137,7 +137,7 @@ def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
             "04-saturation",
             {
                 "answer_simulate_saturated": (
-                    "from pendlab.simulate import simulate\n"
+                    "from pendlab import simulate\n"
                     "\n"
                     "def simulate_saturated(p, K, x0, u_max, t):\n"
                     "    run = simulate(p, x0, t[-1], K=K, u_max=u_max, t_eval=t, rtol=1e-8,"

@@ -6,14 +6,13 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pendlab
-from pendlab import model
+from pendlab import model, simulate
 from pendlab.observer import (
     DiscreteLuenbergerObserver,
     LuenbergerObserver,
     kalman_gain,
     luenberger_gain,
 )
-from pendlab.simulate import simulate
 
 C = model.OUTPUT_MATRIX
 OBSERVER_POLES = [-4, -5, -6, -7]

@@ -13,6 +13,7 @@ import pytest
 from matplotlib.animation import FuncAnimation
 
 import pendlab
+from pendlab import region_of_attraction, simulate
 from pendlab.observer import luenberger_gain
 from pendlab.plotting import (
     animate,
@@ -20,7 +21,6 @@ from pendlab.plotting import (
     plot_region_of_attraction,
     plot_response,
 )
-from pendlab.simulate import region_of_attraction, simulate
 
 SYS = pendlab.linearize("A")
 K = control.place(SYS.A, SYS.B, [-1, -2, -3, -4])

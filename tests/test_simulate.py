@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 import pendlab
 from pendlab import criteria, model
-from pendlab.simulate import (
+from pendlab.simulation import (
     ControllerError,
     Simulation,
     region_of_attraction,
@@ -449,12 +449,13 @@ def test_batch_input_is_checked():
         region_of_attraction("A", [1, 2, 3, 4], [0.1], [0.0], u_max=-1.0)
 
 
-def test_pendlab_simulate_is_the_module():
-    import types
-
-    assert isinstance(pendlab.simulate, types.ModuleType)
-    assert pendlab.simulate.simulate is simulate
+def test_the_main_verbs_are_functions_at_the_top_level():
+    assert pendlab.simulate is simulate
+    assert pendlab.simulate_many is simulate_many
+    assert pendlab.region_of_attraction is region_of_attraction
     assert pendlab.Simulation is Simulation
+    sim = pendlab.simulate("A", X0, 1.0, K=GAINS["A"]["lqr"])
+    assert isinstance(sim, Simulation)
 
 
 def test_t_eval_on_sample_and_noise_instants_gives_each_time_once():

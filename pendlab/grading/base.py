@@ -81,7 +81,7 @@ class Answers:
         remote = getattr(self._namespace, "call_bound", None)
         if remote is not None:
             return remote(name, args, assignment=self.assignment, bind=others, withhold=message)
-        from ..simulate import withheld
+        from ..simulation import withheld
 
         bindable = self._namespace if isinstance(self._namespace, MutableMapping) else {}
         with reference.bound(bindable, self.assignment, others), withheld(message):

@@ -13,12 +13,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 from scipy.optimize import linear_sum_assignment
 
-from .. import criteria, feedback
-from ..model import dynamics, linearize
+from .. import criteria, feedback, simulation
+from ..model import linearize
 from ..params import PRESETS, Params, as_params
+from ..simulation.reference import FOLLOW_SWINGS, Stops
 from .base import Answers, CheckFailed
 
 __all__ = [
@@ -266,41 +266,6 @@ def poles_match(actual: Any, expected: Any, rtol: float = 1e-3) -> bool:
     return bool(np.all(distance[rows, cols] <= tolerance))
 
 
-def _solve(p, x0, t, K, u_max):
-    """solve_ivp of the nonlinear loop u = −K x at the times `t`; with K, stopped by the events
-    "the rod falls" (|φ| = π/2) and "the cart runs away" (|r| = 100 m), in that order."""
-    p = as_params(p)
-    gain = np.zeros((1, 4)) if K is None else np.asarray(K, dtype=float).reshape(1, 4)
-
-    def force(x):
-        u = -(gain @ x)
-        return u if u_max is None else np.clip(u, -u_max, u_max)
-
-    def rhs(_, x):
-        return dynamics(x, force(x)[0], p)
-
-    def falls(_, x):
-        return np.pi / 2 - abs(x[2])
-
-    def runs_away(_, x):
-        return 100.0 - abs(x[0])
-
-    falls.terminal = runs_away.terminal = True
-    # The open-loop rod falls by design: follow it through its swings.
-    events = None if K is None else (falls, runs_away)
-    sol = solve_ivp(
-        rhs,
-        (t[0], t[-1]),
-        np.asarray(x0, dtype=float),
-        method="DOP853",
-        t_eval=t,
-        rtol=1e-10,
-        atol=1e-10,
-        events=events,
-    )
-    return sol, force
-
-
 def reference_run(
     p: Params | str,
     x0: Any,
@@ -309,7 +274,9 @@ def reference_run(
     K: NDArray | None = None,
     u_max: float | None = None,
 ) -> tuple[NDArray, NDArray, bool]:
-    """The grader's own run of the nonlinear model (1)/(11), u = −K x, saturated at `u_max`.
+    """The grader's own run of the nonlinear model (1)/(11), u = −K x, saturated at `u_max`
+    (:func:`pendlab.simulation.reference_run`; without K the rod is followed through its
+    swings).
 
     Returns
     -------
@@ -318,14 +285,12 @@ def reference_run(
     u : ndarray, shape (T,)
         The applied force.
     fell : bool
-        Whether the rod fell (|φ| > π/2) or the cart ran away before t[-1].
+        Whether the run stopped early: the rod fell (|φ| reached π/2) or the run diverged.
     """
-    sol, force = _solve(p, x0, t, K, u_max)
-    x = np.full((4, t.size), np.nan)
-    x[:, : sol.y.shape[1]] = sol.y
-    u = np.full(t.size, np.nan)
-    u[: sol.y.shape[1]] = force(sol.y)[0] if sol.y.size else []
-    return x, u, sol.status == 1
+    stops = Stops() if K is not None else FOLLOW_SWINGS
+    run = simulation.reference_run(p, x0, t, K=K, u_max=u_max, stops=stops)
+    x, u = run.padded()
+    return x, u, run.stopped is not None
 
 
 def catch_outcome(
@@ -341,18 +306,15 @@ def catch_outcome(
     Returns
     -------
     str
-        ``"caught"`` in the course's one sense (:mod:`pendlab.criteria`): the rod never falls
-        and at `t_final` it is upright and still, |φ| < 0.01 rad, |ω| < 0.05 rad/s;
-        ``"fell"``: the rod fell (|φ| reached π/2);
-        ``"ran away"``: the cart left |r| < 100 m with the rod still up;
+        :attr:`pendlab.simulation.ReferenceRun.outcome`: ``"caught"`` in the course's one sense
+        (:mod:`pendlab.criteria`): the rod never falls and at `t_final` it is upright and still,
+        |φ| < 0.01 rad, |ω| < 0.05 rad/s; ``"fell"``: the rod fell (|φ| reached π/2);
+        ``"diverged"``: the cart left |r| < 100 m with the rod still up;
         ``"unsettled"``: the rod stayed up but is not upright and still at `t_final` — the
         loop is too slow (or keeps oscillating).
     """
-    sol, _ = _solve(p, x0, np.array([0.0, t_final]), np.asarray(K, dtype=float), u_max)
-    if sol.status == 1:
-        return "fell" if sol.t_events[0].size else "ran away"
-    # The events stopped a fall; what is left is the course's criterion on the final state.
-    return str(criteria.outcomes(0.0, 0.0, sol.y[2, -1], sol.y[3, -1]))
+    t = np.array([0.0, t_final])
+    return simulation.reference_run(p, x0, t, K=np.asarray(K, dtype=float), u_max=u_max).outcome
 
 
 #: The criterion in words, for messages.

@@ -229,7 +229,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
 
     def call(request: dict) -> dict:
         from pendlab.grading import reference
-        from pendlab.simulate import withheld
+        from pendlab.simulation import withheld
 
         function = namespace.get(request.get("name"))
         args = decode(request.get("args"))

@@ -40,7 +40,7 @@ def _require_catch(p, K, angles, who: str) -> None:
         start = f"the nonlinear model of {describe(p)} from φ0 = {phi0:g} rad"
         if outcome == "fell":
             raise CheckFailed(f"{who} stabilises the linear model but not {start}: the rod falls")
-        if outcome == "ran away":
+        if outcome == "diverged":
             raise CheckFailed(
                 f"{who} stabilises the linear model but not {start}: the cart runs away"
             )

@@ -8,7 +8,7 @@ in the student's namespace (:func:`bound`), so that one mistake costs only its o
 These versions work only while they are bound for a check: called directly, from a student's
 own code, they refuse (:class:`ReferenceUnavailable`), so that they cannot stand in for the
 student's answer. And while a check calls a function that builds a loop, pendlab's simulation
-functions are withheld (:func:`pendlab.simulate.withheld`): the exercise asks for the loop to be
+functions are withheld (:func:`pendlab.simulation.withheld`): the exercise asks for the loop to be
 built with python-control or ``solve_ivp``.
 """
 
@@ -22,10 +22,10 @@ from typing import Any
 
 import control
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from .. import criteria
-from ..model import coefficients, dynamics, linearize, scalar_dynamics
+from .. import criteria, kernel
+from ..model import coefficients, dynamics, linearize
+from ..simulation.reference import FOLLOW_SWINGS, Stops, reference_run
 
 __all__ = [
     "LOOP_FUNCTIONS",
@@ -60,6 +60,10 @@ def _reference(name: str) -> Callable[[Callable], Callable]:
     return wrap
 
 
+#: When the grader's loops stop: the rod falls, or the run diverges.
+STOPS = Stops()
+
+
 def _upright(p):
     sys = linearize(p, "upright")
     return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
@@ -69,24 +73,11 @@ def _gain(K) -> np.ndarray:
     return np.asarray(K, dtype=float).reshape(1, 4)
 
 
-def _until_fall(p, force, x0, t, *, atol):
-    """The nonlinear loop u = force(x) at the times t (rtol = 1e-8), stopped when the rod falls:
-    a lost rod is not followed, so fewer columns come back."""
-
-    def falls(_t, x):
-        return criteria.FALL_ANGLE - abs(x[2])
-
-    falls.terminal = True
-    solution = solve_ivp(
-        lambda _t, x: dynamics(x, force(x), p),
-        (t[0], t[-1]),
-        x0,
-        t_eval=t,
-        rtol=1e-8,
-        atol=atol,
-        events=falls,
-    )
-    return solution.y
+def _until_fall(p, K, x0, t, *, u_max=None, atol):
+    """The grader's loop u = sat(−K x) at the times t (RK45, rtol = 1e-8), stopped when the rod
+    falls: a lost rod is not followed, so fewer columns come back."""
+    run = reference_run(p, x0, t, K=K, u_max=u_max, method="RK45", rtol=1e-8, atol=atol)
+    return run.x, run.u
 
 
 # --- exercise 1 ----------------------------------------------------------------------------
@@ -101,10 +92,8 @@ def invpend(x, u, p):
 @_reference("simulate_open_loop")
 def simulate_open_loop(p, x0, t):
     """The unforced nonlinear model from x0 at the times t, (4, len(t))."""
-    solution = solve_ivp(
-        lambda _t, x: dynamics(x, 0.0, p), (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-8
-    )
-    return solution.y
+    run = reference_run(p, x0, t, stops=FOLLOW_SWINGS, method="RK45", rtol=1e-8, atol=1e-8)
+    return run.x
 
 
 # --- exercises 2 and 3 -----------------------------------------------------------------------
@@ -127,8 +116,7 @@ def lqr_gain(p, Q, R):
 @_reference("simulate_feedback")
 def simulate_feedback(p, K, x0, t):
     """The nonlinear loop u = −K x from x0 at the times t, (4, len(t))."""
-    K = _gain(K)
-    return _until_fall(p, lambda x: -(K @ x).item(), x0, t, atol=1e-8)
+    return _until_fall(p, _gain(K), x0, t, atol=1e-8)[0]
 
 
 @_reference("catching_gain")
@@ -144,13 +132,7 @@ def catching_gain(p):
 @_reference("simulate_saturated")
 def simulate_saturated(p, K, x0, u_max, t):
     """The nonlinear loop u = sat(−K x) from x0 at the times t: (X, U)."""
-    K = _gain(K)
-
-    def force(x):
-        return np.clip(-(K @ x), -u_max, u_max)
-
-    X = _until_fall(p, lambda x: force(x).item(), x0, t, atol=1e-10)
-    return X, force(X)[0]
+    return _until_fall(p, _gain(K), x0, t, u_max=u_max, atol=1e-10)
 
 
 @_reference("largest_angle")
@@ -224,7 +206,7 @@ def observed_loop(p, K, L, x0, t, w, eta, *, substeps: int = 4):
     def rhs(z, force_noise, measured_noise):
         x, xhat = z[:4], z[4:]
         command = -float(K @ xhat)
-        plant = scalar_dynamics(c, x[1], x[2], x[3], command + force_noise)
+        plant = kernel.rates(c, x[1], x[2], x[3], command + force_noise)
         y = np.array([x[0], x[2]]) + measured_noise
         return np.concatenate([plant, F @ xhat + b * command + L @ y])
 
@@ -241,7 +223,7 @@ def observed_loop(p, K, L, x0, t, w, eta, *, substeps: int = 4):
             k3 = rhs(z + 0.5 * h * k2, w0 + 0.5 * dw, e0 + 0.5 * deta)
             k4 = rhs(z + h * k3, w0 + dw, e0 + deta)
             z = z + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        if not np.all(np.isfinite(z)) or abs(z[2]) >= criteria.FALL_ANGLE:
+        if STOPS.reached(z) is not None:
             break
         states.append(z)
     Z = np.array(states).T

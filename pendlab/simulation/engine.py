@@ -1,0 +1,141 @@
+"""The adaptive integration engine: segments with a held input, bounds checked after each step."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import integrate
+
+__all__ = ["METHODS", "Bounds", "Engine", "segment_grid"]
+
+METHODS = {
+    "RK45": integrate.RK45,
+    "RK23": integrate.RK23,
+    "DOP853": integrate.DOP853,
+    "Radau": integrate.Radau,
+    "BDF": integrate.BDF,
+    "LSODA": integrate.LSODA,
+}
+
+
+@dataclass
+class Bounds:
+    r_max: float
+    v_max: float
+    omega_max: float
+    max_steps: int
+
+    def violation(self, r, v, w) -> str | None:
+        if abs(r) <= self.r_max and abs(v) <= self.v_max and abs(w) <= self.omega_max:
+            return None
+        for name, value, limit, unit in (
+            ("r", r, self.r_max, "m"),
+            ("v", v, self.v_max, "m/s"),
+            ("omega", w, self.omega_max, "rad/s"),
+        ):
+            if not math.isfinite(value):
+                return f"{name} = {value} is not finite"
+            if abs(value) > limit:
+                return f"|{name}| = {abs(value):.4g} {unit} exceeds {name}_max = {limit:.4g}"
+        return "the state is not finite"  # pragma: no cover - one of the above holds
+
+
+class Engine:
+    """Integrates segment by segment, recording output points and checking the bounds."""
+
+    def __init__(self, solver_cls, rtol, atol, limits: Bounds, t_eval):
+        self.solver_cls = solver_cls
+        self.rtol = rtol
+        self.atol = atol
+        self.limits = limits
+        self.t_eval = t_eval
+        self.steps = 0
+        self.first_step = None
+        self.failure: str | None = None
+        self.next_eval = 0
+
+    def run(self, rhs, t0, t1, z0, last: bool):
+        """Integrate rhs over [t0, t1]; return (times, states (n, k), z(t1)) with the segment's
+        output points — t0 included, t1 only if `last` — or stop at a bound violation."""
+        ts: list[float] = []
+        zs: list = []
+        te = self.t_eval
+        if te is None:
+            ts.append(t0)
+            zs.append(z0)
+        else:
+            # Each output time belongs to exactly one segment: those before t1 (up to t1 in
+            # the last) that no earlier segment took; the ones at t0 are z0 itself.
+            eps = 1e-12 * max(1.0, abs(t1))
+            lo = self.next_eval
+            hi = te.size if last else int(np.searchsorted(te, t1 - eps, side="left"))
+            hi = max(hi, lo)
+            self.next_eval = hi
+            pending = te[lo:hi]
+            at_start = int(np.searchsorted(pending, t0 + eps, side="right"))
+            for t_out in pending[:at_start]:
+                ts.append(float(t_out))
+                zs.append(z0)
+            pending = pending[at_start:]
+        kwargs = {}
+        if self.first_step is not None:
+            kwargs["first_step"] = min(self.first_step, t1 - t0)
+        solver = self.solver_cls(rhs, t0, z0, t1, rtol=self.rtol, atol=self.atol, **kwargs)
+        limits = self.limits
+        while solver.status == "running":
+            message = solver.step()
+            self.steps += 1
+            if solver.status == "failed":
+                self.failure = f"the solver failed at t = {solver.t:.6g} s: {message}"
+                break
+            y = solver.y
+            bad = limits.violation(y[0], y[1], y[3])
+            if te is None:
+                if bad is not None or last or solver.status == "running":
+                    ts.append(solver.t)
+                    zs.append(y.copy())
+            elif pending.size:
+                n = np.searchsorted(pending, solver.t, side="right")
+                if n:
+                    interp = solver.dense_output()
+                    ts.extend(pending[:n].tolist())
+                    zs.extend(interp(pending[:n]).T)
+                    pending = pending[n:]
+            if bad is not None:
+                self.failure = f"diverged at t = {solver.t:.6g} s: {bad}"
+                break
+            if self.steps >= limits.max_steps:
+                self.failure = (
+                    f"stopped at t = {solver.t:.6g} s after max_steps = {limits.max_steps} "
+                    "solver steps"
+                )
+                break
+        # The next segment starts with the step the solver would have taken next (the
+        # Runge–Kutta solvers keep it as h_abs); the last step taken was cut at t1.
+        proposed = getattr(solver, "h_abs", None)
+        if not (isinstance(proposed, float) and math.isfinite(proposed) and proposed > 0):
+            proposed = solver.step_size
+        if proposed is not None and proposed > 0:
+            self.first_step = proposed
+        return ts, zs, solver.y
+
+
+def segment_grid(t_final, sample_time, noise_period):
+    """Segment boundaries in [0, t_final) and which are sample and noise instants."""
+
+    def grid(period):
+        n = math.ceil(t_final / period - 1e-9)
+        return np.arange(n) * period
+
+    times = {}
+    if sample_time is not None:
+        for t in grid(sample_time):
+            times.setdefault(round(t, 12), [t, False, False])[1] = True
+    if noise_period is not None:
+        for t in grid(noise_period):
+            times.setdefault(round(t, 12), [t, False, False])[2] = True
+    times.setdefault(0.0, [0.0, False, False])
+    rows = sorted(times.values())
+    return [row[0] for row in rows], [row[1] for row in rows], [row[2] for row in rows]

@@ -1,0 +1,125 @@
+"""The control law u = law(t, x) and the Saturation block, as the simulations use them."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..feedback import as_gain
+
+__all__ = ["ControlLaw", "ControllerError", "clip"]
+
+
+class ControllerError(RuntimeError):
+    """An exception raised inside a user's controller, with the simulated time it happened at.
+
+    The original exception is chained as ``__cause__``; the attribute ``t`` holds the time [s].
+    """
+
+    def __init__(self, message: str, t: float):
+        super().__init__(message)
+        self.t = t
+
+
+def clip(u, limit: float):
+    """The Saturation block: u clipped to [−limit, limit] (``math.inf`` for none).
+
+    A float stays a float, for the right-hand sides' plain-float path; an array is clipped
+    elementwise.
+    """
+    if type(u) is not float:
+        return np.clip(u, -limit, limit)
+    if u > limit:
+        return limit
+    if u < -limit:
+        return -limit
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class ControlLaw:
+    """u = law(t, x): state feedback u = −K x, or any function of time and state.
+
+    Build it with :meth:`from_arguments`. ``gain`` is the row K of u = −K x (zeros for no
+    force), or None for a function; the right-hand sides use it for their fast path.
+    """
+
+    gain: NDArray[np.float64] | None
+    function: Callable | None = None
+
+    @classmethod
+    def from_arguments(cls, K: ArrayLike | None, controller: Callable | None) -> ControlLaw:
+        """The law of :func:`pendlab.simulate`'s ``K`` or ``controller`` (neither: no force).
+
+        Raises
+        ------
+        ValueError
+            If both are given, or K is not a gain.
+        TypeError
+            If `controller` is not callable.
+        """
+        if K is not None and controller is not None:
+            raise ValueError("give either K (u = -K x) or controller(t, x) -> u, not both")
+        if K is not None:
+            return cls(gain=as_gain(K).ravel())
+        if controller is not None:
+            if not callable(controller):
+                raise TypeError(
+                    f"controller must be callable as controller(t, x) -> u, got "
+                    f"{type(controller).__name__}"
+                )
+            return cls(gain=None, function=controller)
+        return cls(gain=np.zeros(4))
+
+    def __call__(self, t: float, x: NDArray[np.float64]) -> float:
+        """The commanded force at time t and state (or estimate) x, one float."""
+        if self.gain is not None:
+            return -float(self.gain @ x)
+        try:
+            u = self.function(t, x.copy())
+        except Exception as err:
+            raise ControllerError(
+                f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
+            ) from err
+        if type(u) is not float:
+            arr = np.asarray(u, dtype=float) if not isinstance(u, str) else np.array([np.nan, 0])
+            if arr.size != 1:
+                raise ValueError(
+                    f"controller(t, x) must return one force (a number), got {u!r} at t = {t:.6g} s"
+                )
+            u = arr.item()
+        if not math.isfinite(u):
+            raise ValueError(
+                f"controller(t, x) returned the non-finite force {u!r} at t = {t:.6g} s"
+            )
+        return u
+
+    def along(self, t: NDArray[np.float64], X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The commanded forces along a recorded run: X of shape (4, T) at the times t."""
+        if self.gain is not None:
+            return -(self.gain @ X)
+        return np.array([self(time, x) for time, x in zip(t, X.T, strict=True)])
+
+    def batch(self, t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The forces for a batch of states as columns of X, (4, n): a vectorised function
+        ``controller(t, X)`` returns n forces (or one for all)."""
+        if self.gain is not None:
+            k = self.gain
+            return -(k[0] * X[0] + k[1] * X[1] + k[2] * X[2] + k[3] * X[3])
+        try:
+            u = self.function(t, X.copy())
+        except Exception as err:
+            raise ControllerError(
+                f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
+            ) from err
+        u = np.asarray(u, dtype=float)
+        if u.shape not in ((), (X.shape[1],)):
+            raise ValueError(
+                f"for a batch, controller(t, X) with X of shape {X.shape} must return "
+                f"shape ({X.shape[1]},), got {u.shape}"
+            )
+        return np.broadcast_to(u, (X.shape[1],))
