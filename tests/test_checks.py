@@ -189,8 +189,8 @@ class _Unreadable:
 @pytest.mark.parametrize(
     "value", [[1, 2, 3, 4], np.arange(4.0), np.ones((1, 4)), np.ones((4, 1)), np.matrix(np.ones(4))]
 )
-def test_as_gain_accepts_every_reasonable_form(value):
-    assert helpers.as_gain(value).shape == (1, 4)
+def test_gain_answer_accepts_every_reasonable_form(value):
+    assert helpers.gain_answer(value).shape == (1, 4)
 
 
 @pytest.mark.parametrize(
@@ -206,12 +206,12 @@ def test_as_gain_accepts_every_reasonable_form(value):
         (_Unreadable(), "cannot be read"),
     ],
 )
-def test_as_gain_explains_what_is_wrong(value, match):
+def test_gain_answer_explains_what_is_wrong(value, match):
     with pytest.raises(CheckFailed, match=match):
-        helpers.as_gain(value)
+        helpers.gain_answer(value)
 
 
-def test_as_gain_names_the_whole_lqr_result_also_as_plain_lists():
+def test_gain_answer_names_the_whole_lqr_result_also_as_plain_lists():
     sys_ = pendlab.linearize("A")
     result = control.lqr(sys_.A, sys_.B, np.eye(4), 1.0)
     plain = [np.asarray(part).tolist() for part in result]  # as it comes back from a sandbox
@@ -221,13 +221,13 @@ def test_as_gain_names_the_whole_lqr_result_also_as_plain_lists():
             match=r"^lqr_gain looks like the whole result \(K, S, E\) of control.lqr; "
             "return its first element",
         ):
-            helpers.as_gain(value, "lqr_gain")
+            helpers.gain_answer(value, "lqr_gain")
 
 
-def test_as_gain_accepts_complex_numbers_only_without_imaginary_parts():
-    assert helpers.as_gain(np.arange(4.0) + 0j).dtype == float
+def test_gain_answer_accepts_complex_numbers_only_without_imaginary_parts():
+    assert helpers.gain_answer(np.arange(4.0) + 0j).dtype == float
     with pytest.raises(CheckFailed, match="complex entries"):
-        helpers.as_gain(np.arange(4.0) + 1j)
+        helpers.gain_answer(np.arange(4.0) + 1j)
 
 
 def test_as_observer_gain_reports_a_transposed_gain():

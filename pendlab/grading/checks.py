@@ -25,13 +25,13 @@ __all__ = [
     "CAUGHT_IN_WORDS",
     "FASTER_RULE",
     "as_array",
-    "as_gain",
     "as_observer_gain",
     "as_trajectory",
     "call",
     "catch_outcome",
     "converges",
     "describe",
+    "gain_answer",
     "linear_model",
     "observer_is_faster",
     "parameter_sets",
@@ -167,8 +167,9 @@ def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> 
     return array
 
 
-def as_gain(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
-    """A state-feedback gain as a (1, n) array, from a list, (n,), (1, n), (n, 1) or a matrix.
+def gain_answer(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
+    """A student's answer read as a gain, a (1, n) array: :func:`pendlab.feedback.as_gain` with
+    messages for the student.
 
     The forms accepted are those of :func:`pendlab.feedback.as_gain`, which also recognises the
     whole (K, S, E) of ``control.lqr``, and complex numbers whose imaginary parts are zero; for
@@ -182,7 +183,7 @@ def as_gain(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
         pass
     array = as_array(value, what)
     if array.size == n_states and array.ndim <= 2 and (array.ndim < 2 or 1 in array.shape):
-        return as_gain(array, what, n_states)  # a complex answer with no imaginary part
+        return gain_answer(array, what, n_states)  # a complex answer with no imaginary part
     raise CheckFailed(
         f"{what} has shape {array.shape}; expected ({1}, {n_states}), one gain per state "
         "(r, v, φ, ω), for u = −K x"

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..params import PRESETS
 from .base import CheckFailed, graded_check
-from .checks import as_gain, call, describe, linear_model, parameter_sets, poles_match
+from .checks import call, describe, gain_answer, linear_model, parameter_sets, poles_match
 
 ASSIGNMENT = "02-state-feedback"
 #: The pole set of the lecture, and one the self-check never shows.
@@ -17,7 +17,7 @@ OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
 
 def _place_gain(answers, p, poles):
     answer = call(answers, "place_gain", p, list(poles), context=f"for {describe(p)}")
-    return as_gain(answer, f"place_gain(p, poles) for {describe(p)}")
+    return gain_answer(answer, f"place_gain(p, poles) for {describe(p)}")
 
 
 def _diagnose_gain(K, p, A, B, wanted_poles=None):
@@ -80,7 +80,7 @@ def check_lqr_gain(answers, hidden):
         A, B, _ = linear_model(p)
         for Q, R in weights:
             answer = call(answers, "lqr_gain", p, Q.copy(), R, context=f"for {describe(p)}")
-            K = as_gain(answer, f"lqr_gain(p, Q, R) for {describe(p)}")
+            K = gain_answer(answer, f"lqr_gain(p, Q, R) for {describe(p)}")
             expected = control.lqr(A, B, Q, R)[0]
             if np.linalg.norm(K - expected) <= 1e-4 * np.linalg.norm(expected):
                 continue

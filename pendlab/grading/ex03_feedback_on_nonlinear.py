@@ -8,11 +8,11 @@ import numpy as np
 from ..params import PRESETS
 from .base import CheckFailed, graded_check
 from .checks import (
-    as_gain,
     as_trajectory,
     call,
     catch_outcome,
     describe,
+    gain_answer,
     linear_model,
     parameter_sets,
     reference_run,
@@ -63,10 +63,10 @@ def check_gains_on_nonlinear(answers, hidden):
     angles = (0.1, 0.2, -0.25) if hidden else (0.1, 0.2)
     for p in parameter_sets(f"{ASSIGNMENT}/gains", hidden):
         where = f"for {describe(p)}"
-        K_place = as_gain(
+        K_place = gain_answer(
             call(answers, "place_gain", p, list(POLES), context=where), f"place_gain {where}"
         )
-        K_lqr = as_gain(
+        K_lqr = gain_answer(
             call(answers, "lqr_gain", p, np.eye(4), 1.0, context=where), f"lqr_gain {where}"
         )
         _require_catch(p, K_place, angles, "K from place_gain")
@@ -146,5 +146,5 @@ DESIGN_ANGLES = (0.5, 0.9, -0.9)
 def check_catching_gain(answers, hidden):
     for p in parameter_sets(f"{ASSIGNMENT}/design", hidden, visible=("A", "C")):
         where = f"for {describe(p)}"
-        K = as_gain(call(answers, "catching_gain", p, context=where), f"catching_gain {where}")
+        K = gain_answer(call(answers, "catching_gain", p, context=where), f"catching_gain {where}")
         _require_catch(p, K, DESIGN_ANGLES, "K")

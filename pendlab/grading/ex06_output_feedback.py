@@ -17,11 +17,11 @@ from .base import CheckFailed, graded_check
 from .checks import (
     FASTER_RULE,
     as_array,
-    as_gain,
     as_observer_gain,
     as_trajectory,
     call,
     describe,
+    gain_answer,
     linear_model,
     observer_is_faster,
     parameter_sets,
@@ -64,7 +64,7 @@ def _gains(answers, p):
     answer = call(answers, "output_feedback_gains", p, context=where)
     if not isinstance(answer, tuple | list) or len(answer) != 2:
         raise CheckFailed("output_feedback_gains(p) should return two arrays: (K, L)")
-    K = as_gain(answer[0], f"K of output_feedback_gains {where}")
+    K = gain_answer(answer[0], f"K of output_feedback_gains {where}")
     L = as_observer_gain(answer[1], f"L of output_feedback_gains {where}")
     return K, L
 

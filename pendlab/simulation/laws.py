@@ -46,6 +46,15 @@ class ControlLaw:
 
     Build it with :meth:`from_arguments`. ``gain`` is the row K of u = −K x (zeros for no
     force), or None for a function; the right-hand sides use it for their fast path.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> law = ControlLaw.from_arguments([1.0, 2.0, 30.0, 4.0], None)
+    >>> law(0.0, np.array([0.0, 0.0, 0.1, 0.0]))
+    -3.0
+    >>> ControlLaw.from_arguments(None, lambda t, x: 0.5 * t)(2.0, np.zeros(4))
+    1.0
     """
 
     gain: NDArray[np.float64] | None

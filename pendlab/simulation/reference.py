@@ -148,6 +148,19 @@ def reference_run(
     Returns
     -------
     ReferenceRun
+
+    Examples
+    --------
+    >>> import control, numpy as np, pendlab
+    >>> sys = pendlab.linearize("A")
+    >>> K, _, _ = control.lqr(sys.A, sys.B, np.eye(4), 1)
+    >>> t = np.linspace(0.0, 15.0, 151)
+    >>> run = reference_run("A", [0, 0, 0.1, 0], t, K=K)
+    >>> run.outcome, run.stopped, run.x.shape
+    ('caught', None, (4, 151))
+    >>> lost = reference_run("A", [0, 0, 0.1, 0], t, K=-K)  # pushing the wrong way
+    >>> lost.outcome, lost.x.shape[1] < t.size
+    ('fell', True)
     """
     p = as_params(p)
     t = np.asarray(t, dtype=float).reshape(-1)
