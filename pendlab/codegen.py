@@ -15,6 +15,7 @@ vectorised batches alike. The parameters enter through constants computed once p
 from __future__ import annotations
 
 import itertools
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -112,36 +113,34 @@ def _rows(s: derivation.Symbols) -> list[tuple[sp.Expr, sp.Expr, sp.Expr]]:
     return rows
 
 
-def _body(rows, constants: _Constants, *, with_input: bool) -> tuple[list[str], list[str]]:
-    """The statements and the returned entries of one kernel function.
-
-    With `with_input` the entries are the rates f + g u; without, the 4 entries of f followed
-    by the 4 of g.
-    """
-    rows = [(list(f), list(g), list(d) if d is not None else None) for f, g, d in rows]
-    if with_input:
-        rows = [(f + [(c, [*fs, "u"]) for c, fs in g], [], d) for f, g, d in rows]
-    _shared = _shared_products([part for row in rows for part in (row[0], row[1], row[2] or [])])
-    lines = ["s = sin(phi)", "co = cos(phi)"]
-    lines += [f"{name} = {a} * {b}" for name, a, b in _shared]
+def _body(rows) -> tuple[list[str], list[str]]:
+    """The statements and the returned entries of a kernel function of `rows`, each a
+    (terms, denominator terms or None) pair; the statements compute only what the entries use."""
+    rows = [(list(terms), list(d) if d is not None else None) for terms, d in rows]
+    shared = _shared_products([part for row in rows for part in (row[0], row[1] or [])])
+    used = {f for terms, d in rows for _, fs in [*terms, *(d or [])] for f in fs}
+    used |= {f for _, a, b in shared for f in (a, b)}
+    lines = [
+        line for name, line in (("s", "s = sin(phi)"), ("co", "co = cos(phi)")) if name in used
+    ]
+    lines += [f"{name} = {a} * {b}" for name, a, b in shared]
     scales: dict[str, str] = {}
-    for _, _, denominator in rows:
+    for _, denominator in rows:
         if denominator is not None:
             scales.setdefault(_code(denominator), f"inv{len(scales)}")
     lines += [f"{name} = 1.0 / ({text})" for text, name in scales.items()]
-    first, second = [], []
-    for f, g, denominator in rows:
+    entries = []
+    for terms, denominator in rows:
         scale = None if denominator is None else scales[_code(denominator)]
-        for terms, out in ((f, first), (g, second)):
-            if not terms:
-                out.append("0.0")
-            elif scale is None:
-                out.append(_code(terms))
-            elif len(terms) == 1:
-                out.append(f"{_code(terms)} * {scale}")
-            else:
-                out.append(f"({_code(terms)}) * {scale}")
-    return lines, first if with_input else first + second
+        if not terms:
+            entries.append("0.0")
+        elif scale is None:
+            entries.append(_code(terms))
+        elif len(terms) == 1:
+            entries.append(f"{_code(terms)} * {scale}")
+        else:
+            entries.append(f"({_code(terms)}) * {scale}")
+    return lines, entries
 
 
 def _kernel_functions(constants: _Constants) -> str:
@@ -162,20 +161,23 @@ def _kernel_functions(constants: _Constants) -> str:
                 None if denominator == 1 else _terms(denominator, generators, names, constants),
             )
         )
-    unpack = ", ".join(f"c{i}" for i in range(len(constants.expressions))) + " = c"
+    count = len(constants.expressions)
 
-    def function(with_input: bool) -> tuple[str, str]:
-        lines, entries = _body(rows, constants, with_input=with_input)
-        body = "\n".join(f"    {line}" for line in [unpack, *lines])
-        if with_input:
-            returned = "(\n" + "".join(f"        {e},\n" for e in entries) + "    )"
+    def function(rows) -> tuple[str, str]:
+        lines, entries = _body(rows)
+        text = "\n".join([*lines, *entries])
+        used = [i for i in range(count) if re.search(rf"\bc{i}\b", text)]
+        if len(used) == count:
+            unpack = ", ".join(f"c{i}" for i in used) + " = c"
         else:
-            returned = "(\n" + "".join(f"        {e},\n" for e in entries[:4]) + "    ), (\n"
-            returned += "".join(f"        {e},\n" for e in entries[4:]) + "    )"
-        return body, returned
+            unpack = ", ".join(f"c{i}" for i in used) + " = " + ", ".join(f"c[{i}]" for i in used)
+        body = "\n".join(f"    {line}" for line in [unpack, *lines])
+        return body, "(\n" + "".join(f"        {e},\n" for e in entries) + "    )"
 
-    rates_body, rates_return = function(True)
-    parts_body, parts_return = function(False)
+    rates_body, rates_return = function(
+        [(f + [(c, [*fs, "u"]) for c, fs in g], d) for f, g, d in rows]
+    )
+    input_body, input_return = function([(g, d) for _, g, d in rows])
     return f'''
 
 def rates(c, v, phi, omega, u, sin=math.sin, cos=math.cos):
@@ -189,13 +191,13 @@ def rates(c, v, phi, omega, u, sin=math.sin, cos=math.cos):
     return {rates_return}
 
 
-def drift_and_input(c, v, phi, omega, sin=math.sin, cos=math.cos):
-    """(f(x), g(x)) of ẋ = f(x) + g(x) u, equation (1)/(12), as two 4-tuples; see :func:`rates`.
-
-    An entry that does not depend on the state is a float even for array arguments.
+def input_vector(c, v, phi, omega, sin=math.sin, cos=math.cos):
+    """g(x) of ẋ = f(x) + g(x) u, equation (1)/(12); the drift f(x) is
+    ``rates(c, v, phi, omega, 0.0)``. See :func:`rates`; an entry that does not depend on the
+    state is a float even for array arguments.
     """
-{parts_body}
-    return {parts_return}
+{input_body}
+    return {input_return}
 '''
 
 
@@ -275,7 +277,7 @@ def kernel_source() -> str:
 
 Do not edit: ``python -m pendlab.codegen`` writes this file from the symbolic derivation, and a
 test regenerates it and compares. It holds equation (11) as :func:`rates` and
-:func:`drift_and_input`, the linearisations (13)/(14) and the energy. Callers validate their
+:func:`input_vector`, the linearisations (13)/(14) and the energy. Callers validate their
 input; these functions trust it.
 """
 
@@ -283,9 +285,9 @@ import math
 
 __all__ = [
     "coefficients",
-    "drift_and_input",
     "energy",
     "hanging_matrices",
+    "input_vector",
     "rates",
     "upright_matrices",
 ]

@@ -2,7 +2,7 @@
 
 Do not edit: ``python -m pendlab.codegen`` writes this file from the symbolic derivation, and a
 test regenerates it and compares. It holds equation (11) as :func:`rates` and
-:func:`drift_and_input`, the linearisations (13)/(14) and the energy. Callers validate their
+:func:`input_vector`, the linearisations (13)/(14) and the energy. Callers validate their
 input; these functions trust it.
 """
 
@@ -10,9 +10,9 @@ import math
 
 __all__ = [
     "coefficients",
-    "drift_and_input",
     "energy",
     "hanging_matrices",
+    "input_vector",
     "rates",
     "upright_matrices",
 ]
@@ -67,25 +67,17 @@ def rates(c, v, phi, omega, u, sin=math.sin, cos=math.cos):
     )
 
 
-def drift_and_input(c, v, phi, omega, sin=math.sin, cos=math.cos):
-    """(f(x), g(x)) of ẋ = f(x) + g(x) u, equation (1)/(12), as two 4-tuples; see :func:`rates`.
-
-    An entry that does not depend on the state is a float even for array arguments.
+def input_vector(c, v, phi, omega, sin=math.sin, cos=math.cos):
+    """g(x) of ẋ = f(x) + g(x) u, equation (1)/(12); the drift f(x) is
+    ``rates(c, v, phi, omega, 0.0)``. See :func:`rates`; an entry that does not depend on the
+    state is a float even for array arguments.
     """
-    c0, c1, c2, c3, c4, c5, c6, c7, c8 = c
-    s = sin(phi)
+    c3, c4, c5, c8 = c[3], c[4], c[5], c[8]
     co = cos(phi)
-    s_co = s * co
-    omega_omega = omega * omega
     co_co = co * co
     inv0 = 1.0 / (c3 * co_co + c4)
     inv1 = 1.0 / (c5 * co_co + c8)
     return (
-        v,
-        (c0 * s_co + c1 * s * omega_omega + c2 * v) * inv0,
-        omega,
-        (c5 * s_co * omega_omega + c6 * s + c7 * co * v) * inv1,
-    ), (
         0.0,
         4.0 * inv0,
         0.0,

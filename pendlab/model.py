@@ -71,11 +71,6 @@ def coefficients(p: Params) -> tuple[float, ...]:
     return kernel.coefficients(p.M, p.m, p.l, p.g, p.b)
 
 
-def _stacked(entries, x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The kernel's 4 entries as an array of x's shape (constant entries broadcast)."""
-    return np.stack([np.broadcast_to(np.asarray(e, dtype=float), x.shape[1:]) for e in entries])
-
-
 def f(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """The drift f(x) of ẋ = f(x) + g(x)u, equation (1)/(12).
 
@@ -93,8 +88,7 @@ def f(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """
     p = as_params(p)
     x = _state(x)
-    drift, _ = kernel.drift_and_input(coefficients(p), x[1], x[2], x[3], np.sin, np.cos)
-    return _stacked(drift, x)
+    return np.stack(kernel.rates(coefficients(p), x[1], x[2], x[3], 0.0, np.sin, np.cos))
 
 
 def g(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
@@ -116,8 +110,8 @@ def g(x: ArrayLike, p: Params | str) -> NDArray[np.float64]:
     """
     p = as_params(p)
     x = _state(x)
-    _, inputs = kernel.drift_and_input(coefficients(p), x[1], x[2], x[3], np.sin, np.cos)
-    return _stacked(inputs, x)
+    inputs = kernel.input_vector(coefficients(p), x[1], x[2], x[3], np.sin, np.cos)
+    return np.stack([np.broadcast_to(np.asarray(e, dtype=float), x.shape[1:]) for e in inputs])
 
 
 def dynamics(x: ArrayLike, u: ArrayLike, p: Params | str) -> NDArray[np.float64]:

@@ -57,14 +57,16 @@ def test_rates_equal_the_derivation_at_random_states(derived, p):
 
 
 @pytest.mark.parametrize("p", PARAMS)
-def test_drift_and_input_add_up_to_the_rates(p):
+def test_model_f_and_g_equal_the_derivation(derived, p):
+    f_sym, g_sym = derived
     X = random_states(20)
-    c = model.coefficients(p)
-    drift, inputs = kernel.drift_and_input(c, X[1], X[2], X[3], np.sin, np.cos)
-    f = np.stack(np.broadcast_arrays(*drift))
-    g = np.stack(np.broadcast_arrays(*inputs))
-    rates = np.stack(kernel.rates(c, X[1], X[2], X[3], 2.5, np.sin, np.cos))
-    np.testing.assert_allclose(f + 2.5 * g, rates, rtol=1e-13, atol=1e-13)
+    for x in X.T:
+        args = (p.M, p.m, p.l, p.g, p.b, x[1], x[2], x[3])
+        np.testing.assert_allclose(model.f(x, p), np.ravel(f_sym(*args)), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(model.g(x, p), np.ravel(g_sym(*args)), rtol=1e-12, atol=1e-12)
+    # Columns at once, as the batch forms compute them.
+    np.testing.assert_allclose(model.f(X, p), np.array([model.f(x, p) for x in X.T]).T)
+    np.testing.assert_allclose(model.g(X, p), np.array([model.g(x, p) for x in X.T]).T)
 
 
 @pytest.mark.parametrize("at", ["upright", "hanging"])

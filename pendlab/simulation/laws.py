@@ -88,12 +88,7 @@ class ControlLaw:
         """The commanded force at time t and state (or estimate) x, one float."""
         if self.gain is not None:
             return -float(self.gain @ x)
-        try:
-            u = self.function(t, x.copy())
-        except Exception as err:
-            raise ControllerError(
-                f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
-            ) from err
+        u = self._function_at(t, x)
         if type(u) is not float:
             arr = np.asarray(u, dtype=float) if not isinstance(u, str) else np.array([np.nan, 0])
             if arr.size != 1:
@@ -119,16 +114,19 @@ class ControlLaw:
         if self.gain is not None:
             k = self.gain
             return -(k[0] * X[0] + k[1] * X[1] + k[2] * X[2] + k[3] * X[3])
-        try:
-            u = self.function(t, X.copy())
-        except Exception as err:
-            raise ControllerError(
-                f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
-            ) from err
-        u = np.asarray(u, dtype=float)
+        u = np.asarray(self._function_at(t, X), dtype=float)
         if u.shape not in ((), (X.shape[1],)):
             raise ValueError(
                 f"for a batch, controller(t, X) with X of shape {X.shape} must return "
                 f"shape ({X.shape[1]},), got {u.shape}"
             )
         return np.broadcast_to(u, (X.shape[1],))
+
+    def _function_at(self, t: float, x: NDArray[np.float64]):
+        """The function's answer at (t, x), on a copy of x; its exceptions as ControllerError."""
+        try:
+            return self.function(t, x.copy())
+        except Exception as err:
+            raise ControllerError(
+                f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
+            ) from err
