@@ -116,7 +116,8 @@ class GradedCheck:
     grade_id : str
         The nbgrader ``grade_id`` of the test cell.
     points : float
-        The cell's points; equal to those in the source notebook.
+        The cell's points, defined here: the release step (:mod:`pendlab.grading.release`)
+        writes them, and the grade_id, into the source notebook.
     names : tuple of str
         The names the student's notebook must define for this check.
     description : str
