@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
 from . import model
+from .params import as_params
 
 __all__ = [
     "DiscreteLuenbergerObserver",
@@ -166,8 +167,8 @@ class LuenbergerObserver:
     @classmethod
     def for_params(cls, p, L: ArrayLike) -> LuenbergerObserver:
         """The observer with gain L on the upright linearisation of the parameters `p`."""
-        sys = model.linearize(p, "upright")
-        return cls(sys.A, sys.B, sys.C, L)
+        A, B = model.linear_matrices(as_params(p), "upright")
+        return cls(A, B, model.OUTPUT_MATRIX, L)
 
     @property
     def poles(self) -> NDArray[np.complex128]:

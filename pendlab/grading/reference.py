@@ -24,7 +24,8 @@ import control
 import numpy as np
 
 from .. import criteria, kernel
-from ..model import coefficients, dynamics, linearize
+from ..model import OUTPUT_MATRIX, coefficients, dynamics, linear_matrices
+from ..params import as_params
 from ..simulation.reference import FOLLOW_SWINGS, Stops, reference_run
 
 __all__ = [
@@ -65,8 +66,8 @@ STOPS = Stops()
 
 
 def _upright(p):
-    sys = linearize(p, "upright")
-    return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
+    A, B = linear_matrices(as_params(p), "upright")
+    return A, B, OUTPUT_MATRIX.copy()
 
 
 def _gain(K) -> np.ndarray:
