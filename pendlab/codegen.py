@@ -203,11 +203,13 @@ def input_vector(c, v, phi, omega, sin=math.sin, cos=math.cos):
 
 def _coefficients_function(constants: _Constants) -> str:
     entries = "".join(f"        {sp.pycode(e)},\n" for e in constants.expressions)
-    listing = "\n".join(f"    c{i} = {sp.sstr(e)}" for i, e in enumerate(constants.expressions))
+    listing = "\n".join(f"        c{i} = {sp.sstr(e)}" for i, e in enumerate(constants.expressions))
     return f'''
 
 def coefficients(M, m, l, g, b):
-    """The constants of :func:`rates` for one parameter set, each a float::
+    """The constants of :func:`rates` for one parameter set.
+
+    Each is a float::
 
 {listing}
     """

@@ -19,17 +19,19 @@ __all__ = [
 
 
 def coefficients(M, m, l, g, b):
-    """The constants of :func:`rates` for one parameter set, each a float::
+    """The constants of :func:`rates` for one parameter set.
 
-    c0 = -3*g*m
-    c1 = 4*l*m
-    c2 = -4*b
-    c3 = -3*m
-    c4 = 4*M + 4*m
-    c5 = -3*l*m
-    c6 = 3*M*g + 3*g*m
-    c7 = 3*b
-    c8 = 4*M*l + 4*l*m
+    Each is a float::
+
+        c0 = -3*g*m
+        c1 = 4*l*m
+        c2 = -4*b
+        c3 = -3*m
+        c4 = 4*M + 4*m
+        c5 = -3*l*m
+        c6 = 3*M*g + 3*g*m
+        c7 = 3*b
+        c8 = 4*M*l + 4*l*m
     """
     return (
         -3 * g * m,

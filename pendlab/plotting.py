@@ -33,9 +33,7 @@ _ESTIMATE_STYLE = {"linestyle": "--", "linewidth": 1.2}
 
 def _check_simulation(sim) -> Simulation:
     if not isinstance(sim, Simulation):
-        raise TypeError(
-            f"expected a pendlab.Simulation (from simulate), got {type(sim).__name__}"
-        )
+        raise TypeError(f"expected a pendlab.Simulation (from simulate), got {type(sim).__name__}")
     if sim.t.size == 0:
         raise ValueError("the simulation holds no points to plot")
     return sim

@@ -80,9 +80,7 @@ def test_measured_limits_on_preset_b_lie_just_below_the_bound():
     t = np.linspace(0.0, 15.0, 301)
     for K in (K_place, K_lqr):
         for factor, expect in ((0.95, True), (1.02, False)):
-            run = pendlab.simulate(
-                "B", factor * limit * AT_REST, 15.0, K=K, u_max=2.0, t_eval=t
-            )
+            run = pendlab.simulate("B", factor * limit * AT_REST, 15.0, K=K, u_max=2.0, t_eval=t)
             caught = np.all(np.abs(run.x[2]) < np.pi / 2) and abs(run.x[2, -1]) < 0.01
             assert bool(caught) is expect
 

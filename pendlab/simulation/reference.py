@@ -29,11 +29,9 @@ __all__ = ["ReferenceRun", "Stops", "reference_run"]
 class Stops:
     """When a run stops before its last time.
 
-    Attributes
-    ----------
-    fall : bool, default True
+    ``fall`` (default True)
         Stop when the rod falls, ``|φ|`` = :data:`pendlab.criteria.FALL_ANGLE`: outcome "fell".
-    r_max : float, default 100.0
+    ``r_max`` (default 100.0)
         Stop when the cart runs beyond ``|r|`` = r_max [m], or the state is not finite: outcome
         "diverged", as :func:`pendlab.simulate`'s bounded region.
     """
@@ -68,19 +66,17 @@ FOLLOW_SWINGS = Stops(fall=False)
 
 @dataclass(frozen=True, eq=False)
 class ReferenceRun:
-    """One reference run at the requested times, up to where it stopped.
+    """One reference run at the requested times, up to where it stopped. Its fields:
 
-    Attributes
-    ----------
-    t : ndarray, shape (n,)
+    ``t``, shape (n,)
         The requested times the run reached (all of them unless it stopped).
-    x : ndarray, shape (4, n)
+    ``x``, shape (4, n)
         The state at those times.
-    u : ndarray, shape (n,)
+    ``u``, shape (n,)
         The applied (saturated) force.
-    stopped : str or None
-        "fell" or "diverged" if a :class:`Stops` condition ended the run early.
-    requested : int
+    ``stopped``
+        "fell" or "diverged" if a :class:`Stops` condition ended the run early, else None.
+    ``requested``
         How many times were asked for.
     """
 
