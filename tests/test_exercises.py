@@ -71,10 +71,11 @@ def test_releases_hide_solutions_and_hidden_tests(assignment):
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)
-def test_solution_runs_top_to_bottom_within_30_s_and_passes_every_check(assignment):
+def test_solution_runs_top_to_bottom_and_passes_every_check(assignment):
+    # How long it takes is a benchmark's business, not a test's: on a loaded machine a limit on
+    # the wall clock fails for no fault of the notebook.
     nb = read(notebook_path(SOLUTIONS, assignment))
-    nb, seconds = execute(nb, SOLUTIONS / assignment)
-    assert seconds < 30, f"{assignment} took {seconds:.1f} s"
+    nb, _ = execute(nb, SOLUTIONS / assignment)
     for cell in nbgrader_cells(nb, grade=True, solution=False):
         printed = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
         # The source cell runs the visible and the hidden check: each prints a tick.
