@@ -92,7 +92,7 @@ def copy_package(destination: Path, *, broken: bool = False) -> Path:
     package = destination / "pendlab"
     shutil.copytree(ROOT / "pendlab", package, ignore=shutil.ignore_patterns("__pycache__"))
     if broken:
-        (package / "grading" / "child.py").write_text(
+        (package / "grading" / "sandbox" / "child.py").write_text(
             "raise SystemExit('this is not the pendlab the grader imported')\n"
         )
     return package

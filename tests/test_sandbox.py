@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import sqlite3
 import sys
 from pathlib import Path
@@ -12,22 +13,25 @@ import numpy as np
 import pytest
 
 from pendlab import Params
-from pendlab.grading import confine, sandbox
+from pendlab.grading import sandbox
 from pendlab.grading.sandbox import (
     Limits,
     ProtocolError,
     Sandbox,
     SandboxUnavailable,
     StudentError,
+    codec,
+    confine,
     decode,
     encode,
+    spares,
 )
 
 FAST = Limits(cell_timeout=20.0, call_timeout=3.0, memory_bytes=2 * 1024**3)
 
 
 def roundtrip(value):
-    return decode(sandbox._loads(sandbox._dumps({"v": encode(value)}))["v"])
+    return decode(codec.loads(codec.dumps({"v": encode(value)}))["v"])
 
 
 def test_wire_format_keeps_non_finite_floats_complex_arrays_and_containers():
@@ -84,7 +88,7 @@ def test_wire_format_refuses_objects_that_are_not_plain_data():
 )
 def test_wire_format_rejects_malformed_messages(line):
     with pytest.raises(ProtocolError):
-        decode(sandbox._loads(line)["v"])
+        decode(codec.loads(line)["v"])
 
 
 @pytest.fixture
@@ -258,7 +262,7 @@ def test_a_dead_child_fails_the_rest_of_the_check_fast():
 
 
 def test_fails_closed_when_confinement_is_unavailable(monkeypatch):
-    monkeypatch.setattr(sandbox.shutil, "which", lambda *args, **kwargs: None)
+    monkeypatch.setattr(shutil, "which", lambda *args, **kwargs: None)
     with pytest.raises(SandboxUnavailable, match=r"needs bubblewrap.*bubblewrap.*unconfined"):
         Sandbox(["x = 1"]).start()
 
@@ -291,8 +295,8 @@ def test_the_opt_out_is_explicit(monkeypatch):
 
 def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
     sandbox.prelaunch(FAST)
-    key = sandbox._spare_key(FAST, True)
-    spare = sandbox._SPARES[key]
+    key = spares._spare_key(FAST, True)
+    spare = spares._SPARES[key]
     secret = str(course / "solutions" / "answer.txt")
     with Sandbox(
         [f"def f():\n    return open({secret!r}).read()"],
@@ -301,11 +305,11 @@ def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
         spare=True,
     ) as box:
         assert box._child is spare
-        assert sandbox._SPARES[key] is not spare, "a new spare is on its way"
+        assert spares._SPARES[key] is not spare, "a new spare is on its way"
         with pytest.raises(StudentError, match="No such file"):
             box.namespace()["f"]()
-    sandbox._close_spares()
-    assert not sandbox._SPARES
+    spares._close_spares()
+    assert not spares._SPARES
 
 
 def test_a_check_has_a_time_budget_for_all_its_calls():

@@ -1,13 +1,13 @@
 """The confined child's side of the sandbox: a real IPython shell that runs the answer cells.
 
-The child is started by :mod:`pendlab.grading.sandbox` (``python -I``, inside bubblewrap unless
-the instructor opted out). It reads protocol messages from its standard input and answers on its
-standard output; everything the student's code prints goes to a capped buffer instead. Cells run
-in an IPython :class:`~IPython.core.interactiveshell.InteractiveShell`, as in the student's
-Jupyter: ``display``, rich outputs, line and cell magics, shell escapes, ``_`` and top-level
-``await`` behave as in a kernel. The trust boundary is the process, not the shell: whatever the
-student's code does to the shell or to this module changes only this child, whose answers the
-grader decodes strictly and checks in its own process.
+The child is started by :mod:`pendlab.grading.sandbox.process` (``python -I``, inside
+bubblewrap unless the instructor opted out). It reads protocol messages from its standard input
+and answers on its standard output; everything the student's code prints goes to a capped buffer
+instead. Cells run in an IPython :class:`~IPython.core.interactiveshell.InteractiveShell`, as in
+the student's Jupyter: ``display``, rich outputs, line and cell magics, shell escapes, ``_`` and
+top-level ``await`` behave as in a kernel. The trust boundary is the process, not the shell:
+whatever the student's code does to the shell or to this module changes only this child, whose
+answers the grader decodes strictly and checks in its own process.
 
 This module runs no student code when imported; :func:`main` is the child's whole life.
 """
@@ -18,7 +18,7 @@ import contextlib
 import os
 from typing import Any
 
-from .sandbox import _MAX_OUTPUT, _dumps, _loads, decode, encode
+from .codec import MAX_OUTPUT, decode, dumps, encode, loads
 
 __all__ = ["main"]
 
@@ -45,9 +45,9 @@ class _Outputs:
         self.rich = 0
 
     def stream(self, name: str, text: str) -> None:
-        if not text or self.text >= _MAX_OUTPUT:
+        if not text or self.text >= MAX_OUTPUT:
             return
-        text = text[: _MAX_OUTPUT - self.text]
+        text = text[: MAX_OUTPUT - self.text]
         self.text += len(text)
         if self.items and self.items[-1].get("kind") == name:
             self.items[-1]["text"] += text
@@ -64,7 +64,7 @@ class _Outputs:
                 value = "".join(value)
             if not isinstance(value, str):
                 continue
-            limit = _MAX_OUTPUT if mime == "text/plain" else _MAX_RICH - self.rich
+            limit = MAX_OUTPUT if mime == "text/plain" else _MAX_RICH - self.rich
             if len(value) > limit:
                 continue
             if mime != "text/plain":
@@ -143,8 +143,8 @@ def _make_shell(workdir: str) -> Any:
             if self.cell_error is None:
                 self.cell_error = {
                     "ename": etype.__name__ if isinstance(etype, type) else "Error",
-                    "evalue": str(evalue)[:_MAX_OUTPUT],
-                    "traceback": [self.InteractiveTB.stb2text(stb)[-_MAX_OUTPUT:]],
+                    "evalue": str(evalue)[:MAX_OUTPUT],
+                    "traceback": [self.InteractiveTB.stb2text(stb)[-MAX_OUTPUT:]],
                 }
 
     config = Config()
@@ -162,7 +162,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
     """Serve the parent's requests on fds 0/1 until it closes the channel.
 
     `processes` > 0 sets ``RLIMIT_NPROC`` first: inside the child's user namespace it counts
-    that namespace's processes only (see :mod:`pendlab.grading.confine`).
+    that namespace's processes only (see :mod:`pendlab.grading.sandbox.confine`).
     """
     if processes > 0:
         import resource
@@ -187,7 +187,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
     run_cell = shell.run_cell
 
     def send(message: dict) -> None:
-        channel_out.write(_dumps(message))
+        channel_out.write(dumps(message))
         channel_out.flush()
 
     def execute(source: str) -> dict:
@@ -208,8 +208,8 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
             if failure is not None and error is None:
                 error = {
                     "ename": type(failure).__name__,
-                    "evalue": str(failure)[:_MAX_OUTPUT],
-                    "traceback": [f"{type(failure).__name__}: {failure}"[:_MAX_OUTPUT]],
+                    "evalue": str(failure)[:MAX_OUTPUT],
+                    "traceback": [f"{type(failure).__name__}: {failure}"[:MAX_OUTPUT]],
                 }
             if failure is None:
                 error = None
@@ -263,7 +263,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
             }
 
     for raw in channel_in:
-        request = _loads(raw)
+        request = loads(raw)
         op = request.get("op")
         if op == "hello":
             hidden = request.get("hidden") or []

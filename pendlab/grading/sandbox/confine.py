@@ -27,7 +27,19 @@ import shutil
 import sys
 from dataclasses import dataclass, field
 
-__all__ = ["PENDLAB_ROOT", "Layout", "bwrap_command", "diagnose", "layout", "stub_entries"]
+__all__ = [
+    "OPT_OUT_VARIABLE",
+    "PENDLAB_ROOT",
+    "Layout",
+    "bwrap_command",
+    "confinement_requested",
+    "diagnose",
+    "layout",
+    "stub_entries",
+]
+
+#: Environment variable whose value ``unconfined`` disables the file-system isolation.
+OPT_OUT_VARIABLE = "PENDLAB_SANDBOX"
 
 #: Where the grader's own pendlab package is mounted in the child (``PENDLAB_ROOT/pendlab``).
 PENDLAB_ROOT = "/opt/pendlab"
@@ -35,7 +47,14 @@ PENDLAB_ROOT = "/opt/pendlab"
 WORKDIR = "/tmp/work"
 NOBODY = 65534
 
-_FIX_UNCONFINED = "PENDLAB_SANDBOX=unconfined grades without confinement, on your own decision"
+_FIX_UNCONFINED = f"{OPT_OUT_VARIABLE}=unconfined grades without confinement, on your own decision"
+
+
+def confinement_requested(confine: bool | None = None) -> bool:
+    """Whether to confine: the argument if given, else unless ``PENDLAB_SANDBOX=unconfined``."""
+    if confine is not None:
+        return confine
+    return os.environ.get(OPT_OUT_VARIABLE, "").strip().lower() != "unconfined"
 
 
 @dataclass

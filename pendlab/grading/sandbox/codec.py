@@ -1,0 +1,204 @@
+"""The wire format between the grader and the child: JSON, one message per line, validated.
+
+Every JSON object on the wire is a single-key tag, so a student's dict can never be mistaken
+for an array or a float:
+
+- ``{"$f": "nan" | "inf" | "-inf"}``: a non-finite float (JSON has none);
+- ``{"$c": [re, im]}``: a complex number;
+- ``{"$a": [dtype, shape, base64]}``: a numpy array of a whitelisted dtype;
+- ``{"$t": [...]}``: a tuple;
+- ``{"$d": [[key, value], ...]}``: a dict with string keys;
+- ``{"$p": {"M": .., "m": .., ...}}``: a :class:`pendlab.Params`;
+- ``{"$m": {...}}``: a protocol message (top level only).
+
+:func:`decode` checks every node and raises :class:`ProtocolError` for anything else: nesting
+deeper than :data:`MAX_DEPTH`, a bare NaN or infinity, an unknown tag, an array whose data does
+not match its shape or whose dtype is not among the allowed ones. A line longer than
+:data:`MAX_MESSAGE` bytes is not read at all.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from typing import Any
+
+from .errors import ProtocolError
+
+__all__ = [
+    "ARRAY_DTYPES",
+    "MAX_DEPTH",
+    "MAX_MESSAGE",
+    "MAX_OUTPUT",
+    "decode",
+    "dumps",
+    "encode",
+    "loads",
+]
+
+#: The longest line, in bytes, the parent reads from the child.
+MAX_MESSAGE = 64 * 1024 * 1024
+#: How deeply lists, tuples and dicts may nest.
+MAX_DEPTH = 32
+#: At most this many characters of text (a stream, an error message) per output.
+MAX_OUTPUT = 20_000
+#: The dtypes an array may have on the wire.
+ARRAY_DTYPES = frozenset({"<f8", "<c16", "<i8", "|b1"})
+
+
+def _encode_float(value: float) -> Any:
+    if math.isfinite(value):
+        return value
+    return {"$f": "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")}
+
+
+def encode(value: Any, _depth: int = 0) -> Any:
+    """Encode plain data as JSON-ready objects; raise :class:`TypeError` for anything else."""
+    import numpy as np
+
+    if _depth > MAX_DEPTH:
+        raise TypeError("the value is nested too deeply")
+    if value is None or isinstance(value, bool | str):
+        return value
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return _encode_float(float(value))
+    if isinstance(value, complex | np.complexfloating):
+        value = complex(value)
+        return {"$c": [_encode_float(value.real), _encode_float(value.imag)]}
+    if isinstance(value, list):
+        return [encode(item, _depth + 1) for item in value]
+    if isinstance(value, tuple):
+        return {"$t": [encode(item, _depth + 1) for item in value]}
+    if isinstance(value, dict):
+        if not all(isinstance(key, str) for key in value):
+            raise TypeError("a dict whose keys are not all strings")
+        return {"$d": [[key, encode(item, _depth + 1)] for key, item in value.items()]}
+    if type(value).__name__ == "Params" and type(value).__module__ == "pendlab.params":
+        return {"$p": {name: float(getattr(value, name)) for name in ("M", "m", "l", "g", "b")}}
+    array = np.asarray(value) if isinstance(value, np.ndarray) else _as_numeric_array(value)
+    if array is None:
+        raise TypeError(f"a {type(value).__name__}, not numbers or an array")
+    if array.dtype.kind == "b":
+        array = array.astype("|b1")
+    elif array.dtype.kind in "iu":
+        array = array.astype("<i8")
+    elif array.dtype.kind == "f":
+        array = array.astype("<f8")
+    elif array.dtype.kind == "c":
+        array = array.astype("<c16")
+    else:
+        raise TypeError(f"an array of {array.dtype}, not of numbers")
+    data = base64.b64encode(np.ascontiguousarray(array).tobytes()).decode("ascii")
+    return {"$a": [array.dtype.str, list(array.shape), data]}
+
+
+def _as_numeric_array(value: Any) -> Any:
+    """``np.asarray(value)`` for array-likes (numpy matrices, memoryviews); None otherwise."""
+    import numpy as np
+
+    if not hasattr(value, "__array__") and not isinstance(value, memoryview):
+        return None
+    try:
+        array = np.asarray(value)
+    except Exception:
+        return None
+    return array if array.dtype.kind in "biufc" else None
+
+
+def _decode_float(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        if isinstance(value, dict) and set(value) == {"$f"}:
+            special = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+            if value["$f"] in special:
+                return special[value["$f"]]
+        raise ProtocolError("a malformed float")
+    return float(value)
+
+
+def decode(value: Any, _depth: int = 0) -> Any:
+    """Decode what :func:`encode` produced, validating every node; raise :class:`ProtocolError`."""
+    import numpy as np
+
+    if _depth > MAX_DEPTH:
+        raise ProtocolError("nested too deeply")
+    if value is None or isinstance(value, bool | str | int | float):
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ProtocolError("a bare non-finite float")
+        return value
+    if isinstance(value, list):
+        return [decode(item, _depth + 1) for item in value]
+    if not isinstance(value, dict) or len(value) != 1:
+        raise ProtocolError("an object that is not a single-key tag")
+    ((tag, body),) = value.items()
+    if tag == "$f":
+        return _decode_float(value)
+    if tag == "$c":
+        if not isinstance(body, list) or len(body) != 2:
+            raise ProtocolError("a malformed complex number")
+        return complex(_decode_float(body[0]), _decode_float(body[1]))
+    if tag == "$t":
+        if not isinstance(body, list):
+            raise ProtocolError("a malformed tuple")
+        return tuple(decode(item, _depth + 1) for item in body)
+    if tag == "$d":
+        if not isinstance(body, list) or not all(
+            isinstance(pair, list) and len(pair) == 2 and isinstance(pair[0], str) for pair in body
+        ):
+            raise ProtocolError("a malformed dict")
+        return {key: decode(item, _depth + 1) for key, item in body}
+    if tag == "$a":
+        if not (isinstance(body, list) and len(body) == 3 and body[0] in ARRAY_DTYPES):
+            raise ProtocolError("a malformed array")
+        dtype, shape, data = body
+        if not (
+            isinstance(shape, list)
+            and len(shape) <= 8
+            and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)
+            and isinstance(data, str)
+        ):
+            raise ProtocolError("a malformed array")
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except ValueError:
+            raise ProtocolError("a malformed array") from None
+        dt = np.dtype(dtype)
+        if len(raw) != math.prod(shape) * dt.itemsize:
+            raise ProtocolError("an array whose data does not match its shape")
+        return np.frombuffer(raw, dtype=dt).reshape(shape).astype(dt.newbyteorder("="))
+    if tag == "$p":
+        from ...params import Params
+
+        if not isinstance(body, dict) or set(body) != {"M", "m", "l", "g", "b"}:
+            raise ProtocolError("malformed parameters")
+        try:
+            return Params(**{name: _decode_float(v) for name, v in body.items()})
+        except (TypeError, ValueError) as error:
+            raise ProtocolError(f"invalid parameters: {error}") from None
+    raise ProtocolError(f"an unknown tag {tag!r}")
+
+
+def _reject_constant(name: str) -> Any:
+    raise ProtocolError(f"a bare {name} in JSON")
+
+
+def loads(line: bytes) -> dict:
+    """The message of one line from the wire; raise :class:`ProtocolError` if it is none."""
+    try:
+        message = json.loads(line, parse_constant=_reject_constant)
+    except (ValueError, RecursionError):
+        raise ProtocolError("a line that is not JSON") from None
+    if not (
+        isinstance(message, dict) and set(message) == {"$m"} and isinstance(message["$m"], dict)
+    ):
+        raise ProtocolError("a JSON value that is not a protocol message")
+    return message["$m"]
+
+
+def dumps(message: dict) -> bytes:
+    """One line for the wire holding `message` (whose values :func:`encode` made)."""
+    return json.dumps({"$m": message}, allow_nan=False, ensure_ascii=True).encode() + b"\n"

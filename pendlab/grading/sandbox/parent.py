@@ -1,0 +1,341 @@
+"""The grader's side: a submission's answer cells in a child, and the calls a check makes.
+
+A :class:`Sandbox` holds one submission. It starts a child
+(:class:`~pendlab.grading.sandbox.process.ChildProcess`), checks what the child can see and
+which pendlab it imported, and runs the answer cells in it, recording each cell's outputs. A
+check then receives :meth:`Sandbox.namespace`: its entries are stand-ins, and calling one sends
+the arguments to the child, which calls the student's function and sends back plain data,
+decoded strictly here (:mod:`pendlab.grading.sandbox.codec`).
+
+A child that crashes, hangs, exhausts its limits or garbles the protocol costs the call in
+progress, or the answer cell it was running; the other cells are replayed in a fresh child, and
+:meth:`Sandbox.restart` brings a fresh child with the same answer cells for the next check.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from collections.abc import Iterator, Mapping, Sequence
+from typing import Any
+
+from . import confine as confinement
+from .codec import decode, encode
+from .confine import confinement_requested
+from .errors import ProtocolError, SandboxUnavailable, StudentError, student_error
+from .limits import Limits
+from .outputs import CellResult, clean_error, clean_outputs, error_output
+from .process import ChildDied, ChildProcess
+from .spares import _take_spare, prelaunch
+
+__all__ = [
+    "CellResult",
+    "ProtocolError",
+    "Sandbox",
+    "SandboxUnavailable",
+    "StudentError",
+    "StudentFunction",
+]
+
+
+class StudentFunction:
+    """A stand-in for a function of the submission: calling it calls the function in the child."""
+
+    def __init__(self, sandbox: Sandbox, name: str):
+        self._sandbox = sandbox
+        self.__name__ = name
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self._sandbox.call(self.__name__, *args, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"<student function {self.__name__}>"
+
+
+class _Namespace(Mapping[str, Any]):
+    """The submission's globals as seen by a check: stand-ins for functions, copies of data."""
+
+    def __init__(self, sandbox: Sandbox):
+        self._sandbox = sandbox
+        self._cache: dict[str, Any] = {}
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._cache:
+            self._cache[name] = self._sandbox.lookup(name)
+        return self._cache[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._cache)
+
+    def __len__(self) -> int:
+        return len(self._cache)
+
+    def call_bound(
+        self,
+        name: str,
+        args: Sequence[Any],
+        *,
+        assignment: str,
+        bind: Sequence[str],
+        withhold: str | None,
+    ) -> Any:
+        """Call ``name`` in the child with the grader's versions of `bind` in its namespace
+        and, if `withhold` is given, pendlab's simulation withheld with that message."""
+        return self._sandbox.call(
+            name, *args, _rules={"assignment": assignment, "bind": list(bind), "withhold": withhold}
+        )
+
+
+class Sandbox:
+    """A confined child interpreter holding one submission's answer cells.
+
+    Parameters
+    ----------
+    cells : sequence of str
+        The answer cells' sources, in notebook order; they run in an IPython shell, so magics,
+        shell escapes, ``display`` and top-level ``await`` work as in Jupyter.
+    limits : Limits, optional
+        Resource limits and timeouts.
+    confine : bool, optional
+        Isolate the child's file system (default: yes, unless ``PENDLAB_SANDBOX=unconfined``).
+    hidden_paths : sequence of str, optional
+        Paths the child must not see; the child checks this at start-up and the sandbox refuses
+        to run if any of them is visible. The current directory is always among them.
+    spare : bool, default False
+        Once started, launch a spare child in the background, so that a restart or the next
+        sandbox with the same limits does not wait for an interpreter to start.
+
+    Examples
+    --------
+    >>> with Sandbox(["def double(x):\\n    return 2 * x"]) as box:   # doctest: +SKIP
+    ...     box.namespace()["double"](21)
+    42
+    """
+
+    def __init__(
+        self,
+        cells: Sequence[str],
+        *,
+        limits: Limits | None = None,
+        confine: bool | None = None,
+        hidden_paths: Sequence[str] = (),
+        spare: bool = False,
+    ):
+        self.cells = list(cells)
+        self.limits = limits or Limits()
+        self.confine = confinement_requested(confine)
+        self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
+        self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
+        self._skip: set[int] = set()
+        self._child: ChildProcess | None = None
+        self._check_deadline = math.inf
+        self._dead: str | None = None
+        self.spare = spare
+        self.restarts = 0
+
+    # lifecycle
+
+    def __enter__(self) -> Sandbox:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def start(self) -> None:
+        """Start the child and execute the answer cells; record each cell's outputs."""
+        self._spawn()
+        for index, source in enumerate(self.cells):
+            if index in self._skip:
+                continue
+            try:
+                reply = self._request(
+                    {"op": "exec", "source": source, "index": index}, self.limits.cell_timeout
+                )
+            except ChildDied as dead:
+                # The cell crashed or hung the child: it alone is lost, the others are replayed.
+                self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
+                self._skip.add(index)
+                self._kill()
+                self._spawn()
+                for earlier in range(index):
+                    if earlier not in self._skip:
+                        self._replay(earlier)
+                continue
+            self.cell_results[index] = CellResult(
+                outputs=clean_outputs(reply.get("outputs")), error=clean_error(reply.get("error"))
+            )
+
+    def _replay(self, index: int) -> None:
+        try:
+            self._request(
+                {"op": "exec", "source": self.cells[index], "index": index},
+                self.limits.cell_timeout,
+            )
+        except ChildDied as dead:
+            self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
+            self._skip.add(index)
+            self._kill()
+            self._spawn()
+
+    def restart(self) -> None:
+        """Replace the child by a fresh one holding the same answer cells."""
+        self._kill()
+        self.restarts += 1
+        self._spawn()
+        for index in range(len(self.cells)):
+            if index not in self._skip:
+                self._replay(index)
+
+    def ensure_alive(self) -> None:
+        """Restart the child if the last call killed it."""
+        if self._dead is not None or self._child is None or not self._child.alive():
+            self.restart()
+
+    def close(self) -> None:
+        """Stop the child and remove its files."""
+        self._kill()
+
+    # the calls a check makes
+
+    def namespace(self) -> Mapping[str, Any]:
+        """A fresh read-only view of the submission's globals for one check.
+
+        It also starts the check's clock: all calls of one check together may take at most
+        ``limits.check_timeout`` seconds of the child's time.
+        """
+        self._check_deadline = time.monotonic() + self.limits.check_timeout
+        return _Namespace(self)
+
+    def lookup(self, name: str) -> Any:
+        """A stand-in for a function, a copy of plain data, or :class:`KeyError` if undefined."""
+        reply = self._call_request({"op": "lookup", "name": name}, name)
+        kind = reply.get("kind")
+        if kind == "missing":
+            raise KeyError(name)
+        if kind == "callable":
+            return StudentFunction(self, name)
+        if kind == "value":
+            return decode(reply.get("value"))
+        if kind == "unsupported":
+            return _Unsupported(str(reply.get("type", "object")))
+        raise student_error("ProtocolError")("the child sent a malformed reply")
+
+    def call(self, name: str, *args: Any, _rules: dict | None = None, **kwargs: Any) -> Any:
+        """Call the submission's function ``name`` in the child; return its decoded result.
+
+        ``_rules`` (from :meth:`_Namespace.call_bound`) names the assignment, the graded
+        functions to replace by the grader's versions and the message that withholds pendlab's
+        simulation for the call.
+        """
+        try:
+            payload = {
+                "op": "call",
+                "name": name,
+                "args": encode(list(args)),
+                "kwargs": encode(dict(kwargs)),
+                "rules": encode(_rules or {}),
+            }
+        except TypeError as error:
+            raise TypeError(f"only plain data can be passed to student code: {error}") from None
+        reply = self._call_request(payload, name)
+        if reply.get("error") is not None:
+            error = clean_error(reply["error"]) or {}
+            raise student_error(error.get("ename", "Error"))(error.get("evalue", ""))
+        try:
+            return decode(reply.get("value"))
+        except ProtocolError as error:
+            self._dead = f"garbled reply ({error})"
+            self._kill()
+            raise student_error("ProtocolError")(
+                f"the grader could not read what `{name}` returned ({error})"
+            ) from None
+
+    def _call_request(self, payload: dict, name: str) -> dict:
+        if self._dead is not None:
+            raise student_error("CrashError")(
+                f"not called: your code stopped the grader's Python process earlier in this "
+                f"check ({self._dead})"
+            )
+        timeout = self.limits.call_timeout
+        left = self._check_deadline - time.monotonic()
+        if left < timeout:
+            if left <= 0:
+                raise student_error("TimeoutError")(
+                    f"not called: this check has already used its {self.limits.check_timeout:g} s"
+                )
+            timeout = left
+        try:
+            return self._request(payload, timeout)
+        except ChildDied as dead:
+            self._dead = str(dead)
+            self._kill()
+            raise student_error(dead.ename)(str(dead)) from None
+
+    # the child process
+
+    def _spawn(self) -> None:
+        self._dead = None
+        self._child = _take_spare(self.limits, self.confine) or ChildProcess.launch(
+            self.limits, self.confine
+        )
+        # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
+        hidden = self.hidden_paths if self.confine else []
+        try:
+            hello = self._request({"op": "hello", "hidden": hidden}, self.limits.startup_timeout)
+        except ChildDied as dead:
+            detail = self._child.stderr_tail()
+            confined = self._child.bwrap
+            self._kill()
+            if confined and "bwrap:" in detail:
+                lines = [line for line in detail.splitlines() if line.startswith("bwrap:")]
+                raise SandboxUnavailable(confinement.diagnose(lines[-1])) from None
+            raise SandboxUnavailable(
+                f"the sandbox did not start ({dead}){': ' + detail if detail else ''}"
+            ) from None
+        imported = hello.get("pendlab")
+        if imported != self._child.package:
+            expected = self._child.package
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox's Python imported pendlab from {imported!r}, not the grader's "
+                f"{expected!r}; refusing to grade with code other than the grader's"
+            )
+        try:
+            seen = decode(hello.get("seen"))
+            visible = [
+                path
+                for path, entries in seen.items()
+                if entries is None or set(entries) - self._child.stubs.get(path, set())
+            ]
+        except (ProtocolError, AttributeError):
+            visible = ["?"]
+        if visible:
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox is not confined: the child can see {visible!r}; refusing to run "
+                "student code"
+            )
+        if self.spare:
+            prelaunch(self.limits, self.confine)
+
+    def _kill(self) -> None:
+        child, self._child = self._child, None
+        if child is not None:
+            child.close()
+
+    def _request(self, message: dict, timeout: float) -> dict:
+        if self._child is None:
+            raise ChildDied("the process is not running", "CrashError")
+        return self._child.request(message, timeout)
+
+
+class _Unsupported:
+    """What a check sees for a global that is neither a function nor plain data."""
+
+    def __init__(self, type_name: str):
+        self.type_name = type_name
+
+    def __repr__(self) -> str:
+        return f"<{self.type_name} from the submission>"
