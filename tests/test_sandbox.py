@@ -72,6 +72,55 @@ def test_wire_format_refuses_objects_that_are_not_plain_data():
         encode(np.array([object()]))
 
 
+class Point:
+    """A class of the tests' own, registered with the wire format below."""
+
+    def __init__(self, x, y):
+        self.x, self.y = x, y
+
+
+codec.register(Point, "$testpoint", lambda p: [p.x, p.y], lambda data: Point(*data))
+
+
+def test_wire_format_carries_a_registered_class_and_refuses_others():
+    back = roundtrip({"where": Point(1.5, -math.inf)})
+    assert type(back["where"]) is Point
+    assert (back["where"].x, back["where"].y) == (1.5, -math.inf)
+    with pytest.raises(ProtocolError, match="invalid Point"):
+        decode(codec.loads(b'{"$m": {"v": {"$testpoint": [1, 2, 3]}}}')["v"])
+
+    class Unregistered:
+        pass
+
+    with pytest.raises(TypeError, match="a Unregistered, not numbers or an array"):
+        encode(Unregistered())
+    with pytest.raises(TypeError, match="a Point, not numbers or an array"):
+        encode(type("Point", (), {"__module__": __name__})())
+
+
+def test_wire_format_knows_params_by_its_class_not_by_its_name():
+    impostor = type("Params", (), {"__module__": "pendlab.params"})()
+    impostor.M, impostor.m, impostor.l, impostor.g, impostor.b = 0.5, 0.2, 0.3, 9.8, 0.0
+    with pytest.raises(TypeError, match="a Params, not numbers or an array"):
+        encode(impostor)
+
+    class Derived(Params):
+        pass
+
+    with pytest.raises(TypeError, match="a Derived"):
+        encode(Derived(M=0.5, m=0.2, l=0.3))
+    assert type(roundtrip(Params(M=0.5, m=0.2, l=0.3))) is Params
+
+
+@pytest.mark.parametrize(
+    ("cls", "tag"),
+    [(Point, "$p"), (Point, "p"), (Point, "$d"), (Point, "$1"), (dict, "$mine"), (Params, "$q")],
+)
+def test_wire_format_registers_a_class_once_under_a_tag_of_its_own(cls, tag):
+    with pytest.raises(ValueError, match=r"tag|register"):
+        codec.register(cls, tag, list, list)
+
+
 @pytest.mark.parametrize(
     "line",
     [
@@ -83,7 +132,9 @@ def test_wire_format_refuses_objects_that_are_not_plain_data():
         b'{"$m": {"v": {"$a": ["|O", [1], ""]}}}',
         b'{"$m": {"v": {"$f": "big"}}}',
         b'{"$m": {"v": {"a": 1, "b": 2}}}',
-        b'{"$m": {"v": {"$p": {"M": -1, "m": 1, "l": 1, "g": 9.8, "b": 0}}}}',
+        b'{"$m": {"v": {"$p": {"$d": [["M", -1], ["m", 1], ["l", 1], ["g", 9.8], ["b", 0]]}}}}',
+        b'{"$m": {"v": {"$p": {"$d": [["M", 1], ["m", 1], ["l", 1], ["g", 9.8]]}}}}',
+        b'{"$m": {"v": {"$p": [1, 1, 1, 9.8, 0]}}}',
     ],
 )
 def test_wire_format_rejects_malformed_messages(line):
@@ -195,6 +246,19 @@ def test_calls_return_plain_data_and_errors_keep_their_names():
             ns["undefined"]
         with pytest.raises(TypeError, match="plain data"):
             ns["gain"](object(), [])
+
+
+def test_a_students_class_named_params_does_not_come_back_as_params():
+    cells = [
+        "class Params:\n"
+        "    M, m, l, g, b = 0.5, 0.2, 0.3, 9.8, 0.0\n"
+        "Params.__module__ = 'pendlab.params'\n"
+        "def fake():\n    return Params()\n"
+    ]
+    with Sandbox(cells, limits=FAST) as box:
+        fake = box.namespace()["fake"]
+        with pytest.raises(StudentError, match="a Params, not numbers or an array"):
+            fake()
 
 
 def test_a_hanging_or_crashing_cell_costs_only_that_cell():

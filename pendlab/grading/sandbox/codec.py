@@ -8,8 +8,12 @@ for an array or a float:
 - ``{"$a": [dtype, shape, base64]}``: a numpy array of a whitelisted dtype;
 - ``{"$t": [...]}``: a tuple;
 - ``{"$d": [[key, value], ...]}``: a dict with string keys;
-- ``{"$p": {"M": .., "m": .., ...}}``: a :class:`pendlab.Params`;
-- ``{"$m": {...}}``: a protocol message (top level only).
+- ``{"$m": {...}}``: a protocol message (top level only);
+- ``{tag: ...}``: a value of a registered class (:func:`register`), its plain data encoded as
+  above; :class:`pendlab.Params` is registered, as ``"$p"``.
+
+Other objects do not cross: a class is known by the class itself, never by its name, so a
+student's class called ``Params`` is refused like any other object.
 
 :func:`decode` checks every node and raises :class:`ProtocolError` for anything else: nesting
 deeper than :data:`MAX_DEPTH`, a bare NaN or infinity, an unknown tag, an array whose data does
@@ -20,10 +24,14 @@ not match its shape or whose dtype is not among the allowed ones. A line longer 
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
 import math
+import re
+from collections.abc import Callable
 from typing import Any
 
+from ...params import Params
 from .errors import ProtocolError
 
 __all__ = [
@@ -35,6 +43,7 @@ __all__ = [
     "dumps",
     "encode",
     "loads",
+    "register",
 ]
 
 #: The longest line, in bytes, the parent reads from the child.
@@ -45,6 +54,70 @@ MAX_DEPTH = 32
 MAX_OUTPUT = 20_000
 #: The dtypes an array may have on the wire.
 ARRAY_DTYPES = frozenset({"<f8", "<c16", "<i8", "|b1"})
+
+
+# --- registered classes ------------------------------------------------------------------------
+
+
+@dataclasses.dataclass(frozen=True)
+class _Registered:
+    cls: type
+    tag: str
+    to_wire: Callable[[Any], Any]
+    from_wire: Callable[[Any], Any]
+
+
+_BY_CLASS: dict[type, _Registered] = {}
+_BY_TAG: dict[str, _Registered] = {}
+#: The format's own tags, and the types it carries without a registration.
+_OWN_TAGS = frozenset({"$f", "$c", "$a", "$t", "$d", "$m"})
+_OWN_TYPES = (type(None), bool, int, float, complex, str, list, tuple, dict)
+
+
+def register(
+    cls: type, tag: str, to_wire: Callable[[Any], Any], from_wire: Callable[[Any], Any]
+) -> None:
+    """Let the values of `cls` cross the wire as ``{tag: <plain data>}``.
+
+    Parameters
+    ----------
+    cls : type
+        The class. Only its own instances are encoded this way: not a subclass's, and never an
+        object of another class that merely has the same name.
+    tag : str
+        The wire tag: ``$`` and a letter, then letters, digits or underscores; not one of the
+        format's own (``$f``, ``$c``, ``$a``, ``$t``, ``$d``, ``$m``).
+    to_wire : callable
+        Turns a value into plain data, which :func:`encode` then encodes.
+    from_wire : callable
+        Makes the value again from that plain data as :func:`decode` returns it. A
+        ``TypeError`` or ``ValueError`` it raises is reported as a :class:`ProtocolError`.
+
+    Raises
+    ------
+    ValueError
+        If the tag is malformed or one of the format's own, if `cls` is a type the format
+        carries itself, or if the tag or the class is registered already for another.
+    """
+    if not isinstance(tag, str) or not re.fullmatch(r"\$[A-Za-z]\w*", tag) or tag in _OWN_TAGS:
+        raise ValueError(
+            f"a wire tag is '$' and a letter, then letters, digits or underscores, and not one "
+            f"of {sorted(_OWN_TAGS)}; got {tag!r}"
+        )
+    if not isinstance(cls, type) or cls in _OWN_TYPES:
+        raise ValueError(f"{cls!r} is not a class the wire format could register")
+    entry = _Registered(cls, tag, to_wire, from_wire)
+    for known in (_BY_CLASS.get(cls), _BY_TAG.get(tag)):
+        if known is not None and (known.cls, known.tag) != (cls, tag):
+            raise ValueError(
+                f"cannot register {cls.__qualname__} as {tag!r}: {known.cls.__qualname__} is "
+                f"registered as {known.tag!r}"
+            )
+    _BY_CLASS[cls] = entry
+    _BY_TAG[tag] = entry
+
+
+# --- encoding and decoding ---------------------------------------------------------------------
 
 
 def _encode_float(value: float) -> Any:
@@ -59,6 +132,9 @@ def encode(value: Any, _depth: int = 0) -> Any:
 
     if _depth > MAX_DEPTH:
         raise TypeError("the value is nested too deeply")
+    registered = _BY_CLASS.get(type(value))
+    if registered is not None:
+        return {registered.tag: encode(registered.to_wire(value), _depth + 1)}
     if value is None or isinstance(value, bool | str):
         return value
     if isinstance(value, np.bool_):
@@ -78,8 +154,6 @@ def encode(value: Any, _depth: int = 0) -> Any:
         if not all(isinstance(key, str) for key in value):
             raise TypeError("a dict whose keys are not all strings")
         return {"$d": [[key, encode(item, _depth + 1)] for key, item in value.items()]}
-    if type(value).__name__ == "Params" and type(value).__module__ == "pendlab.params":
-        return {"$p": {name: float(getattr(value, name)) for name in ("M", "m", "l", "g", "b")}}
     array = np.asarray(value) if isinstance(value, np.ndarray) else _as_numeric_array(value)
     if array is None:
         raise TypeError(f"a {type(value).__name__}, not numbers or an array")
@@ -170,15 +244,13 @@ def decode(value: Any, _depth: int = 0) -> Any:
         if len(raw) != math.prod(shape) * dt.itemsize:
             raise ProtocolError("an array whose data does not match its shape")
         return np.frombuffer(raw, dtype=dt).reshape(shape).astype(dt.newbyteorder("="))
-    if tag == "$p":
-        from ...params import Params
-
-        if not isinstance(body, dict) or set(body) != {"M", "m", "l", "g", "b"}:
-            raise ProtocolError("malformed parameters")
+    registered = _BY_TAG.get(tag)
+    if registered is not None:
+        data = decode(body, _depth + 1)
         try:
-            return Params(**{name: _decode_float(v) for name, v in body.items()})
+            return registered.from_wire(data)
         except (TypeError, ValueError) as error:
-            raise ProtocolError(f"invalid parameters: {error}") from None
+            raise ProtocolError(f"an invalid {registered.cls.__name__}: {error}") from None
     raise ProtocolError(f"an unknown tag {tag!r}")
 
 
@@ -202,3 +274,22 @@ def loads(line: bytes) -> dict:
 def dumps(message: dict) -> bytes:
     """One line for the wire holding `message` (whose values :func:`encode` made)."""
     return json.dumps({"$m": message}, allow_nan=False, ensure_ascii=True).encode() + b"\n"
+
+
+# --- pendlab's own classes ---------------------------------------------------------------------
+
+_PARAMS_FIELDS = tuple(field.name for field in dataclasses.fields(Params))
+
+
+def _params_to_wire(p: Params) -> dict[str, float]:
+    return {name: getattr(p, name) for name in _PARAMS_FIELDS}
+
+
+def _params_from_wire(data: Any) -> Params:
+    # Params checks each value itself: a real, finite number within its range.
+    if not isinstance(data, dict) or set(data) != set(_PARAMS_FIELDS):
+        raise ValueError(f"not a dict of exactly {', '.join(_PARAMS_FIELDS)}")
+    return Params(**data)
+
+
+register(Params, "$p", _params_to_wire, _params_from_wire)
