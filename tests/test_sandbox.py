@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -15,11 +16,12 @@ import pytest
 from pendlab import Params
 from pendlab.grading import sandbox
 from pendlab.grading.sandbox import (
-    Limits,
     ProtocolError,
+    ResourceLimits,
     Sandbox,
     SandboxUnavailable,
     StudentError,
+    Timeouts,
     codec,
     confine,
     decode,
@@ -27,7 +29,8 @@ from pendlab.grading.sandbox import (
     spares,
 )
 
-FAST = Limits(cell_timeout=20.0, call_timeout=3.0, memory_bytes=2 * 1024**3)
+LIMITS = ResourceLimits(memory_bytes=2 * 1024**3)
+FAST = Timeouts(cell_timeout=20.0, call_timeout=3.0)
 
 
 def roundtrip(value):
@@ -142,6 +145,32 @@ def test_wire_format_rejects_malformed_messages(line):
         decode(codec.loads(line)["v"])
 
 
+@pytest.mark.parametrize("value", [0, -1, 1.5, True, "64", None])
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(ResourceLimits)])
+def test_resource_limits_are_positive_whole_numbers(field, value):
+    with pytest.raises(ValueError, match=rf"ResourceLimits\.{field} must be a positive whole"):
+        ResourceLimits(**{field: value})
+
+
+@pytest.mark.parametrize("value", [0, -1.0, math.inf, math.nan, True, "30", None])
+@pytest.mark.parametrize("field", [f.name for f in dataclasses.fields(Timeouts)])
+def test_timeouts_are_positive_finite_seconds(field, value):
+    with pytest.raises(ValueError, match=rf"Timeouts\.{field} must be"):
+        Timeouts(**{field: value})
+
+
+def test_limits_and_timeouts_hold_plain_numbers_and_compare_by_value():
+    limits = ResourceLimits(processes=np.int64(8))
+    assert type(limits.processes) is int
+    assert limits == ResourceLimits(processes=8)
+    assert hash(limits) == hash(ResourceLimits(processes=8))
+    timeouts = Timeouts(call_timeout=5, check_timeout=np.float64(1.0))
+    assert (timeouts.call_timeout, timeouts.check_timeout) == (5.0, 1.0)
+    assert type(timeouts.call_timeout) is float
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        timeouts.call_timeout = 1.0
+
+
 @pytest.fixture
 def course(tmp_path, monkeypatch):
     """A course directory with solutions, a gradebook and another student's file; cwd is it."""
@@ -198,7 +227,7 @@ def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
     import sys
 
     cells = [ATTACKS.format(course=str(course), prefix=sys.prefix)]
-    with Sandbox(cells, limits=FAST, hidden_paths=[str(course)]) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST, hidden_paths=[str(course)]) as box:
         assert box.cell_results[0].error is None, box.cell_results[0].error
         results = box.namespace()["report"]()
     assert results.pop("write own folder") == "DONE"
@@ -227,7 +256,7 @@ def test_calls_return_plain_data_and_errors_keep_their_names():
         "def opaque():\n    return object()\n",
         "DATA = [1.0, float('nan')]\nnot_plain = object()\n",
     ]
-    with Sandbox(cells, limits=FAST) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         assert [r.error for r in box.cell_results] == [None] * len(cells)
         ns = box.namespace()
         k = ns["gain"](Params(M=0.5, m=0.2, l=0.3), [-1.0, -2.0])
@@ -255,7 +284,7 @@ def test_a_students_class_named_params_does_not_come_back_as_params():
         "Params.__module__ = 'pendlab.params'\n"
         "def fake():\n    return Params()\n"
     ]
-    with Sandbox(cells, limits=FAST) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         fake = box.namespace()["fake"]
         with pytest.raises(StudentError, match="a Params, not numbers or an array"):
             fake()
@@ -269,8 +298,8 @@ def test_a_hanging_or_crashing_cell_costs_only_that_cell():
         "import os\nos._exit(0)\n",
         "def fifth():\n    return 5\n",
     ]
-    limits = Limits(cell_timeout=2.0, call_timeout=3.0)
-    with Sandbox(cells, limits=limits) as box:
+    timeouts = Timeouts(cell_timeout=2.0, call_timeout=3.0)
+    with Sandbox(cells, timeouts=timeouts) as box:
         errors = [r.error["ename"] if r.error else None for r in box.cell_results]
         assert errors == [None, "CellError", None, "CellError", None]
         assert "no answer within" in box.cell_results[1].error["evalue"]
@@ -293,7 +322,7 @@ def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
         "        except OSError:\n            pass\n"
         "    return 0\n"
     ]
-    with Sandbox(cells, limits=FAST) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         for name, ename in [
             ("spin", "TimeoutError"),
             ("leave", "CrashError"),
@@ -314,7 +343,9 @@ def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
 
 def test_a_dead_child_fails_the_rest_of_the_check_fast():
     with Sandbox(
-        ["import os\ndef leave():\n    os._exit(3)\ndef fine():\n    return 1\n"], limits=FAST
+        ["import os\ndef leave():\n    os._exit(3)\ndef fine():\n    return 1\n"],
+        limits=LIMITS,
+        timeouts=FAST,
     ) as box:
         ns = box.namespace()
         with pytest.raises(StudentError, match="exited"):
@@ -340,7 +371,7 @@ def test_refuses_to_run_when_a_hidden_path_is_visible(course, monkeypatch):
         return layout
 
     monkeypatch.setattr(confine, "layout", leaky_layout)
-    box = Sandbox(["x = 1"], limits=FAST, hidden_paths=[str(course / "solutions")])
+    box = Sandbox(["x = 1"], limits=LIMITS, timeouts=FAST, hidden_paths=[str(course / "solutions")])
     with pytest.raises(SandboxUnavailable, match="not confined"):
         box.start()
     box.close()
@@ -352,19 +383,22 @@ def test_the_opt_out_is_explicit(monkeypatch):
     monkeypatch.setenv(sandbox.OPT_OUT_VARIABLE, "unconfined")
     assert not sandbox.confinement_requested()
     assert sandbox.confinement_requested(True)
-    with Sandbox(["import os\ndef where():\n    return os.getcwd()\n"], limits=FAST) as box:
+    with Sandbox(
+        ["import os\ndef where():\n    return os.getcwd()\n"], limits=LIMITS, timeouts=FAST
+    ) as box:
         assert not box.confine
         assert box.namespace()["where"]() != os.getcwd()
 
 
 def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
-    sandbox.prelaunch(FAST)
-    key = spares._spare_key(FAST, True)
+    sandbox.prelaunch(LIMITS)
+    key = (LIMITS, True)
     spare = spares._SPARES[key]
     secret = str(course / "solutions" / "answer.txt")
     with Sandbox(
         [f"def f():\n    return open({secret!r}).read()"],
-        limits=FAST,
+        limits=LIMITS,
+        timeouts=FAST,
         hidden_paths=[str(course)],
         spare=True,
     ) as box:
@@ -377,9 +411,9 @@ def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
 
 
 def test_a_check_has_a_time_budget_for_all_its_calls():
-    limits = Limits(call_timeout=5.0, check_timeout=1.0)
+    timeouts = Timeouts(call_timeout=5.0, check_timeout=1.0)
     with Sandbox(
-        ["import time\ndef slow():\n    time.sleep(0.3)\n    return 1\n"], limits=limits
+        ["import time\ndef slow():\n    time.sleep(0.3)\n    return 1\n"], timeouts=timeouts
     ) as box:
         ns = box.namespace()
 
@@ -408,7 +442,7 @@ def test_cells_run_as_in_jupyter_display_magics_underscore_await_and_plots():
         "1 / 0",
         "after_error = True",
     ]
-    with Sandbox(cells, limits=FAST) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         results = box.cell_results
         assert [r.error is None for r in results] == [True] * 8 + [False, True]
         assert results[0].outputs[0]["data"]["text/plain"] == "'shown first'"
@@ -431,7 +465,8 @@ def test_cells_run_as_in_jupyter_display_magics_underscore_await_and_plots():
 def test_the_child_imports_the_graders_own_pendlab():
     with Sandbox(
         ["import pendlab, os\ndef where():\n    return os.path.realpath(pendlab.__file__)\n"],
-        limits=FAST,
+        limits=LIMITS,
+        timeouts=FAST,
     ) as box:
         assert box.namespace()["where"]() == f"{confine.PENDLAB_ROOT}/pendlab/__init__.py"
 
@@ -444,10 +479,12 @@ def test_a_submission_forking_3000_processes_is_stopped_and_the_next_is_graded()
         "    if pid == 0:\n        time.sleep(60)\n        os._exit(0)\n"
         "    forked += 1\n"
     )
-    with Sandbox([bomb], limits=FAST) as box:
+    with Sandbox([bomb], limits=LIMITS, timeouts=FAST) as box:
         forked = box.namespace()["forked"]
-    assert 0 < forked < FAST.processes
-    with Sandbox(["import os\ndef fine():\n    return os.getpid()\n"], limits=FAST) as box:
+    assert 0 < forked < LIMITS.processes
+    with Sandbox(
+        ["import os\ndef fine():\n    return os.getpid()\n"], limits=LIMITS, timeouts=FAST
+    ) as box:
         assert box.namespace()["fine"]() > 0
 
 
@@ -471,7 +508,7 @@ def test_refusals_name_the_cause_and_the_fix(monkeypatch, tmp_path):
     fake.chmod(0o755)
     monkeypatch.setattr(confine, "find_bwrap", lambda: str(fake))
     with pytest.raises(SandboxUnavailable, match="max_user_namespaces") as raised:
-        Sandbox(["x = 1"], limits=FAST).start()
+        Sandbox(["x = 1"], limits=LIMITS, timeouts=FAST).start()
     assert "\n" not in str(raised.value)
 
 

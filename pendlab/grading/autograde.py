@@ -36,7 +36,7 @@ from nbgrader.preprocessors import ClearHiddenTests, DeduplicateIds, Execute, Nb
 from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
-from .sandbox import Limits, Sandbox, StudentError, prelaunch
+from .sandbox import ResourceLimits, Sandbox, StudentError, Timeouts, prelaunch
 from .secret import course_secret, grading_draws
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
@@ -143,7 +143,7 @@ class RepairSubmission(NbGraderPreprocessor):
     ) -> tuple[NotebookNode, ResourcesDict]:
         # The autograde step comes next: its child interpreter can start now, in parallel.
         grader = SandboxedGrade(config=self.config)
-        prelaunch(grader.limits(), grader.confine)
+        prelaunch(grader.resource_limits(), grader.confine)
         source = _Source(self.config, resources)
         seen: dict[str, int] = {}
         for index, cell in enumerate(nb.cells):
@@ -235,13 +235,16 @@ class SandboxedGrade(NbGraderPreprocessor):
         help="Isolate the child's file system (default: yes unless PENDLAB_SANDBOX=unconfined).",
     ).tag(config=True)
 
-    def limits(self) -> Limits:
-        """The sandbox's limits as configured."""
-        return Limits(
+    def resource_limits(self) -> ResourceLimits:
+        """What the child is held to, as configured."""
+        return ResourceLimits(memory_bytes=self.memory_limit)
+
+    def timeouts(self) -> Timeouts:
+        """How long the grader waits for the child, as configured."""
+        return Timeouts(
             cell_timeout=self.cell_timeout,
             call_timeout=self.call_timeout,
             check_timeout=self.check_timeout,
-            memory_bytes=self.memory_limit,
         )
 
     def _hidden_paths(self, resources: ResourcesDict) -> list[str]:
@@ -276,7 +279,8 @@ class SandboxedGrade(NbGraderPreprocessor):
         checks = checks_for(assignment) if assignment in ASSIGNMENTS else {}
         box = Sandbox(
             [cell.source for cell in answers],
-            limits=self.limits(),
+            limits=self.resource_limits(),
+            timeouts=self.timeouts(),
             confine=self.confine,
             hidden_paths=self._hidden_paths(resources),
         )

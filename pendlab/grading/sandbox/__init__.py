@@ -27,7 +27,7 @@ not the file-system isolation.
 The modules, one idea each:
 
 - :mod:`~pendlab.grading.sandbox.codec`: the wire format, encoded and decoded strictly;
-- :mod:`~pendlab.grading.sandbox.limits`: what the child is held to;
+- :mod:`~pendlab.grading.sandbox.limits`: what the child is held to, how long the parent waits;
 - :mod:`~pendlab.grading.sandbox.confine`: the bubblewrap command line, and why it may fail;
 - :mod:`~pendlab.grading.sandbox.process`: one child process, started, spoken to and stopped;
 - :mod:`~pendlab.grading.sandbox.child`: the child's own loop, an IPython shell;
@@ -40,7 +40,7 @@ The modules, one idea each:
 from .codec import decode, encode
 from .confine import OPT_OUT_VARIABLE, confinement_requested
 from .errors import ProtocolError, SandboxUnavailable, StudentError
-from .limits import Limits
+from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult
 from .parent import Sandbox, StudentFunction
 from .spares import prelaunch
@@ -48,12 +48,13 @@ from .spares import prelaunch
 __all__ = [
     "OPT_OUT_VARIABLE",
     "CellResult",
-    "Limits",
     "ProtocolError",
+    "ResourceLimits",
     "Sandbox",
     "SandboxUnavailable",
     "StudentError",
     "StudentFunction",
+    "Timeouts",
     "confinement_requested",
     "decode",
     "encode",

@@ -24,7 +24,7 @@ from . import confine as confinement
 from .codec import decode, encode
 from .confine import confinement_requested
 from .errors import ProtocolError, SandboxUnavailable, StudentError, student_error
-from .limits import Limits
+from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult, clean_error, clean_outputs, error_output
 from .process import ChildDied, ChildProcess
 from .spares import _take_spare, prelaunch
@@ -95,8 +95,10 @@ class Sandbox:
     cells : sequence of str
         The answer cells' sources, in notebook order; they run in an IPython shell, so magics,
         shell escapes, ``display`` and top-level ``await`` work as in Jupyter.
-    limits : Limits, optional
-        Resource limits and timeouts.
+    limits : ResourceLimits, optional
+        What the child is held to (default: ``ResourceLimits()``).
+    timeouts : Timeouts, optional
+        How long to wait for the child (default: ``Timeouts()``).
     confine : bool, optional
         Isolate the child's file system (default: yes, unless ``PENDLAB_SANDBOX=unconfined``).
     hidden_paths : sequence of str, optional
@@ -117,13 +119,15 @@ class Sandbox:
         self,
         cells: Sequence[str],
         *,
-        limits: Limits | None = None,
+        limits: ResourceLimits | None = None,
+        timeouts: Timeouts | None = None,
         confine: bool | None = None,
         hidden_paths: Sequence[str] = (),
         spare: bool = False,
     ):
         self.cells = list(cells)
-        self.limits = limits or Limits()
+        self.limits = limits or ResourceLimits()
+        self.timeouts = timeouts or Timeouts()
         self.confine = confinement_requested(confine)
         self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
         self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
@@ -151,7 +155,7 @@ class Sandbox:
                 continue
             try:
                 reply = self._request(
-                    {"op": "exec", "source": source, "index": index}, self.limits.cell_timeout
+                    {"op": "exec", "source": source, "index": index}, self.timeouts.cell_timeout
                 )
             except ChildDied as dead:
                 # The cell crashed or hung the child: it alone is lost, the others are replayed.
@@ -171,7 +175,7 @@ class Sandbox:
         try:
             self._request(
                 {"op": "exec", "source": self.cells[index], "index": index},
-                self.limits.cell_timeout,
+                self.timeouts.cell_timeout,
             )
         except ChildDied as dead:
             self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
@@ -203,9 +207,9 @@ class Sandbox:
         """A fresh read-only view of the submission's globals for one check.
 
         It also starts the check's clock: all calls of one check together may take at most
-        ``limits.check_timeout`` seconds of the child's time.
+        ``timeouts.check_timeout`` seconds of the child's time.
         """
-        self._check_deadline = time.monotonic() + self.limits.check_timeout
+        self._check_deadline = time.monotonic() + self.timeouts.check_timeout
         return _Namespace(self)
 
     def lookup(self, name: str) -> Any:
@@ -258,12 +262,12 @@ class Sandbox:
                 f"not called: your code stopped the grader's Python process earlier in this "
                 f"check ({self._dead})"
             )
-        timeout = self.limits.call_timeout
+        timeout = self.timeouts.call_timeout
         left = self._check_deadline - time.monotonic()
         if left < timeout:
             if left <= 0:
                 raise student_error("TimeoutError")(
-                    f"not called: this check has already used its {self.limits.check_timeout:g} s"
+                    f"not called: this check has already used its {self.timeouts.check_timeout:g} s"
                 )
             timeout = left
         try:
@@ -283,7 +287,7 @@ class Sandbox:
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
         hidden = self.hidden_paths if self.confine else []
         try:
-            hello = self._request({"op": "hello", "hidden": hidden}, self.limits.startup_timeout)
+            hello = self._request({"op": "hello", "hidden": hidden}, self.timeouts.startup_timeout)
         except ChildDied as dead:
             detail = self._child.stderr_tail()
             confined = self._child.bwrap

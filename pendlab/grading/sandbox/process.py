@@ -23,7 +23,7 @@ import time
 from . import confine as confinement
 from .codec import MAX_MESSAGE, dumps, loads
 from .errors import ProtocolError, SandboxUnavailable
-from .limits import Limits
+from .limits import ResourceLimits
 
 __all__ = ["ChildDied", "ChildProcess"]
 
@@ -43,7 +43,7 @@ class ChildDied(Exception):
         self.ename = ename
 
 
-def _set_limits(limits: Limits) -> None:
+def _set_limits(limits: ResourceLimits) -> None:
     import resource
 
     def cap(which: int, value: int) -> None:
@@ -99,7 +99,7 @@ class ChildProcess:
         self._buffer = b""
 
     @classmethod
-    def launch(cls, limits: Limits, confine: bool) -> ChildProcess:
+    def launch(cls, limits: ResourceLimits, confine: bool) -> ChildProcess:
         """Start a child held to `limits`, confined unless `confine` is false.
 
         Raises

@@ -4,34 +4,28 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-from dataclasses import replace
 
 from .confine import confinement_requested
 from .errors import SandboxUnavailable
-from .limits import Limits
+from .limits import ResourceLimits
 from .process import ChildProcess
 
 __all__ = ["prelaunch"]
 
 #: Children started ahead of time, by (limits, confine); each serves one sandbox.
-_SPARES: dict[tuple[Limits, bool], ChildProcess] = {}
+_SPARES: dict[tuple[ResourceLimits, bool], ChildProcess] = {}
 
 
-def _spare_key(limits: Limits, confine: bool) -> tuple[Limits, bool]:
-    # Timeouts are the parent's business; only what the child was started with matters.
-    return (replace(limits, startup_timeout=0, cell_timeout=0, call_timeout=0), confine)
-
-
-def prelaunch(limits: Limits | None = None, confine: bool | None = None) -> None:
+def prelaunch(limits: ResourceLimits | None = None, confine: bool | None = None) -> None:
     """Start a child interpreter now, for the next :class:`Sandbox` with these limits.
 
     An interpreter takes a second or two to start; starting it while the grader does other
     work hides that time. The spare is confined exactly as any child, holds no student code
     until a sandbox takes it, and is stopped when this process exits.
     """
-    limits = limits or Limits()
+    limits = limits or ResourceLimits()
     confine = confinement_requested(confine)
-    key = _spare_key(limits, confine)
+    key = (limits, confine)
     spare = _SPARES.get(key)
     if spare is not None and spare.process.poll() is None:
         return
@@ -40,8 +34,8 @@ def prelaunch(limits: Limits | None = None, confine: bool | None = None) -> None
         _SPARES[key] = ChildProcess.launch(limits, confine)
 
 
-def _take_spare(limits: Limits, confine: bool) -> ChildProcess | None:
-    spare = _SPARES.pop(_spare_key(limits, confine), None)
+def _take_spare(limits: ResourceLimits, confine: bool) -> ChildProcess | None:
+    spare = _SPARES.pop((limits, confine), None)
     if spare is not None and spare.process.poll() is not None:
         spare.close()
         return None
