@@ -20,13 +20,13 @@ from pendlab.grading.sandbox import (
     ResourceLimits,
     Sandbox,
     SandboxUnavailable,
+    Spares,
     StudentError,
     Timeouts,
     codec,
     confine,
     decode,
     encode,
-    spares,
 )
 
 LIMITS = ResourceLimits(memory_bytes=2 * 1024**3)
@@ -391,23 +391,57 @@ def test_the_opt_out_is_explicit(monkeypatch):
 
 
 def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
-    sandbox.prelaunch(LIMITS)
-    key = (LIMITS, True)
-    spare = spares._SPARES[key]
-    secret = str(course / "solutions" / "answer.txt")
-    with Sandbox(
-        [f"def f():\n    return open({secret!r}).read()"],
-        limits=LIMITS,
-        timeouts=FAST,
-        hidden_paths=[str(course)],
-        spare=True,
-    ) as box:
-        assert box._child is spare
-        assert spares._SPARES[key] is not spare, "a new spare is on its way"
-        with pytest.raises(StudentError, match="No such file"):
-            box.namespace()["f"]()
-    spares._close_spares()
-    assert not spares._SPARES
+    with Spares() as held:
+        held.prelaunch(LIMITS)
+        spare = held.peek(LIMITS, True)
+        assert spare is not None
+        secret = str(course / "solutions" / "answer.txt")
+        with Sandbox(
+            [f"def f():\n    return open({secret!r}).read()"],
+            limits=LIMITS,
+            timeouts=FAST,
+            hidden_paths=[str(course)],
+            spares=held,
+            refill=True,
+        ) as box:
+            assert box._child is spare
+            assert held.peek(LIMITS, True) not in (None, spare), "a new spare is on its way"
+            with pytest.raises(StudentError, match="No such file"):
+                box.namespace()["f"]()
+        next_spare = held.peek(LIMITS, True)
+    assert not held
+    assert next_spare.process.poll() is not None, "closing the spares stopped the new one"
+
+
+def test_spares_are_taken_once_per_limits_and_stopped_when_closed():
+    other = ResourceLimits(memory_bytes=LIMITS.memory_bytes // 2)
+    with Spares() as held:
+        held.prelaunch(LIMITS)
+        held.prelaunch(LIMITS)  # one is held already: nothing more starts
+        held.prelaunch(other)
+        assert len(held) == 2
+        assert held.take(ResourceLimits(processes=8), True) is None
+        taken = held.take(LIMITS, True)
+        assert taken is not None
+        assert taken.alive()
+        assert held.take(LIMITS, True) is None, "a spare serves one sandbox"
+        left = held.peek(other, True)
+        # A spare that died is not handed over; the next prelaunch replaces it.
+        left.close()
+        held.prelaunch(other)
+        assert held.peek(other, True) not in (None, left)
+        replacement = held.peek(other, True)
+    assert len(held) == 0
+    assert replacement.process.poll() is not None
+    assert not os.path.exists(replacement.tmp)
+    assert taken.alive(), "what was taken is the taker's to close"
+    taken.close()
+    assert not taken.alive()
+
+
+def test_refilling_needs_spares_to_hold_the_spare():
+    with pytest.raises(ValueError, match="refill"):
+        Sandbox(["x = 1"], refill=True)
 
 
 def test_a_check_has_a_time_budget_for_all_its_calls():

@@ -36,7 +36,7 @@ from nbgrader.preprocessors import ClearHiddenTests, DeduplicateIds, Execute, Nb
 from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
-from .sandbox import ResourceLimits, Sandbox, StudentError, Timeouts, prelaunch
+from .sandbox import ResourceLimits, Sandbox, Spares, StudentError, Timeouts
 from .secret import course_secret, grading_draws
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
@@ -77,7 +77,7 @@ def configure(c: Any) -> None:
     c.GenerateFeedback.preprocessors = feedback
     if sys.argv[1:2] == ["autograde"]:
         # Start the first child interpreter while nbgrader sets itself up.
-        prelaunch()
+        SPARES.prelaunch()
 
 
 class FeedbackHiddenTests(ClearHiddenTests):
@@ -87,6 +87,15 @@ class FeedbackHiddenTests(ClearHiddenTests):
     """
 
     enforce_metadata = Bool(False).tag(config=True)
+
+
+#: The children this grading process starts ahead of time. nbgrader makes the preprocessors
+#: itself, a new one for each notebook and step, so the child that :class:`RepairSubmission`
+#: starts in the sanitize step reaches :class:`SandboxedGrade`'s sandbox in the autograde step
+#: through this one instance. :class:`SandboxedGrade` closes it once it has graded a notebook,
+#: and the batch (:mod:`pendlab.grading.batch`) after each submission, so no spare outlives
+#: the grading it was started for.
+SPARES = Spares()
 
 
 def _is_test(meta: dict, cell_type: str) -> bool:
@@ -143,7 +152,7 @@ class RepairSubmission(NbGraderPreprocessor):
     ) -> tuple[NotebookNode, ResourcesDict]:
         # The autograde step comes next: its child interpreter can start now, in parallel.
         grader = SandboxedGrade(config=self.config)
-        prelaunch(grader.resource_limits(), grader.confine)
+        SPARES.prelaunch(grader.resource_limits(), grader.confine)
         source = _Source(self.config, resources)
         seen: dict[str, int] = {}
         for index, cell in enumerate(nb.cells):
@@ -283,6 +292,7 @@ class SandboxedGrade(NbGraderPreprocessor):
             timeouts=self.timeouts(),
             confine=self.confine,
             hidden_paths=self._hidden_paths(resources),
+            spares=SPARES,
         )
         coursedir = CourseDirectory(config=self.config)
         # Read (or made) before any student code runs; it stays in this process.
@@ -304,6 +314,7 @@ class SandboxedGrade(NbGraderPreprocessor):
                     cell.outputs = [self._verdict(box, checks, assignment, cell)]
         finally:
             box.close()
+            SPARES.close()  # a spare left now was started for other limits: none will take it
         self.log.info(
             "Graded %s/%s in the sandbox in %.1f s (%d answer cells, %d checks, %d restarts)",
             assignment,

@@ -91,9 +91,9 @@ def _start_worker(course: str) -> None:
     logging.getLogger("traitlets").addHandler(logging.NullHandler())
     logging.getLogger("traitlets").propagate = False
     config = _config(Path(course))
-    from .sandbox import prelaunch
+    from .autograde import SPARES
 
-    prelaunch()  # the first submission's interpreter starts while nbgrader sets up
+    SPARES.prelaunch()  # the first submission's interpreter starts while nbgrader sets up
     _API = NbGraderAPI(coursedir=CourseDirectory(config=config), config=config)
 
 
@@ -106,6 +106,10 @@ def _grade_one(assignment: str, student: str) -> tuple[bool, float, str]:
         if result.get("success") or _LOCKED not in text:
             break
         time.sleep(0.5)
+    from .autograde import SPARES
+
+    # A run that stopped before its sandbox took the spare leaves it: it serves no one.
+    SPARES.close()
     text = (result.get("error") or "") + "\n" + (result.get("log") or "")
     return bool(result.get("success")), time.monotonic() - started, _reason(text)
 

@@ -43,7 +43,7 @@ from .errors import ProtocolError, SandboxUnavailable, StudentError
 from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult
 from .parent import Sandbox, StudentFunction
-from .spares import prelaunch
+from .spares import Spares
 
 __all__ = [
     "OPT_OUT_VARIABLE",
@@ -52,11 +52,11 @@ __all__ = [
     "ResourceLimits",
     "Sandbox",
     "SandboxUnavailable",
+    "Spares",
     "StudentError",
     "StudentFunction",
     "Timeouts",
     "confinement_requested",
     "decode",
     "encode",
-    "prelaunch",
 ]

@@ -27,7 +27,7 @@ from .errors import ProtocolError, SandboxUnavailable, StudentError, student_err
 from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult, clean_error, clean_outputs, error_output
 from .process import ChildDied, ChildProcess
-from .spares import _take_spare, prelaunch
+from .spares import Spares
 
 __all__ = [
     "CellResult",
@@ -104,9 +104,17 @@ class Sandbox:
     hidden_paths : sequence of str, optional
         Paths the child must not see; the child checks this at start-up and the sandbox refuses
         to run if any of them is visible. The current directory is always among them.
-    spare : bool, default False
-        Once started, launch a spare child in the background, so that a restart or the next
-        sandbox with the same limits does not wait for an interpreter to start.
+    spares : Spares, optional
+        Children started ahead of time: a new child is taken from here if one with the same
+        limits and confinement is held, and started otherwise.
+    refill : bool, default False
+        Each time a child has been taken or started, start the next spare in `spares`, so that
+        a restart or the next sandbox with the same limits does not wait for an interpreter.
+
+    Raises
+    ------
+    ValueError
+        If `refill` is asked for without `spares` to hold the spare.
 
     Examples
     --------
@@ -123,8 +131,11 @@ class Sandbox:
         timeouts: Timeouts | None = None,
         confine: bool | None = None,
         hidden_paths: Sequence[str] = (),
-        spare: bool = False,
+        spares: Spares | None = None,
+        refill: bool = False,
     ):
+        if refill and spares is None:
+            raise ValueError("refill=True needs the spares to start the next spare in")
         self.cells = list(cells)
         self.limits = limits or ResourceLimits()
         self.timeouts = timeouts or Timeouts()
@@ -135,7 +146,8 @@ class Sandbox:
         self._child: ChildProcess | None = None
         self._check_deadline = math.inf
         self._dead: str | None = None
-        self.spare = spare
+        self.spares = spares
+        self.refill = refill
         self.restarts = 0
 
     # lifecycle
@@ -281,9 +293,8 @@ class Sandbox:
 
     def _spawn(self) -> None:
         self._dead = None
-        self._child = _take_spare(self.limits, self.confine) or ChildProcess.launch(
-            self.limits, self.confine
-        )
+        spare = self.spares.take(self.limits, self.confine) if self.spares is not None else None
+        self._child = spare or ChildProcess.launch(self.limits, self.confine)
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
         hidden = self.hidden_paths if self.confine else []
         try:
@@ -321,8 +332,8 @@ class Sandbox:
                 f"the sandbox is not confined: the child can see {visible!r}; refusing to run "
                 "student code"
             )
-        if self.spare:
-            prelaunch(self.limits, self.confine)
+        if self.refill:
+            self.spares.prelaunch(self.limits, self.confine)
 
     def _kill(self) -> None:
         child, self._child = self._child, None
