@@ -433,8 +433,8 @@ def test_spares_are_taken_once_per_limits_and_stopped_when_closed():
         replacement = held.peek(other, True)
     assert len(held) == 0
     assert replacement.process.poll() is not None
-    assert not os.path.exists(replacement.tmp)
     assert taken.alive(), "what was taken is the taker's to close"
+    assert taken.tmp is None, "a confined child keeps no directory of the machine's /tmp"
     taken.close()
     assert not taken.alive()
 

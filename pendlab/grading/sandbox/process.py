@@ -6,6 +6,9 @@ and an empty working directory, and not yet given any code. :meth:`ChildProcess.
 one message and waits, within a timeout, for one line of answer; when the child stops answering
 (it exited, was killed, hung or garbled the channel) :class:`ChildDied` says how, in words meant
 for the student.
+
+Its standard error goes to an unnamed temporary file and a confined child works in its own
+``/tmp``, so a confined child that is never closed (it dies with the grader) leaves no file.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import BinaryIO
 
 from . import confine as confinement
 from .codec import MAX_MESSAGE, dumps, loads
@@ -85,12 +89,15 @@ class ChildProcess:
     def __init__(
         self,
         process: subprocess.Popen,
-        tmp: str,
+        stderr: BinaryIO,
         stubs: dict[str, set[str]],
         package: str,
         bwrap: bool = False,
+        tmp: str | None = None,
     ):
         self.process = process
+        self._stderr = stderr
+        #: The directory holding an unconfined child's working directory (None if confined).
         self.tmp = tmp
         self.stubs = stubs
         #: The ``pendlab/__init__.py`` the child must report it imported.
@@ -139,11 +146,12 @@ class ChildProcess:
                 setpriv=setpriv,
             )
             package = f"{confinement.PENDLAB_ROOT}/pendlab/__init__.py"
-        tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
-        os.chmod(tmp, 0o700)
+        tmp = None
         if confine:
             cwd = "/"
         else:
+            tmp = tempfile.mkdtemp(prefix="pendlab-sandbox-")
+            os.chmod(tmp, 0o700)
             workdir = os.path.join(tmp, "work")
             os.makedirs(workdir)
             # No namespace, so no process limit of its own: RLIMIT_NPROC would count all of the
@@ -153,7 +161,7 @@ class ChildProcess:
             env = _child_environment(workdir)
             cwd = workdir
             package = os.path.join(package_dir, "__init__.py")
-        stderr = open(os.path.join(tmp, "stderr"), "wb")  # noqa: SIM115
+        stderr = tempfile.TemporaryFile(prefix="pendlab-sandbox-stderr-")  # noqa: SIM115
         try:
             process = subprocess.Popen(
                 command,
@@ -166,11 +174,11 @@ class ChildProcess:
                 preexec_fn=lambda: _set_limits(limits),
             )
         except OSError as error:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
-        finally:
             stderr.close()
-        return cls(process, tmp, stubs, package, bwrap=confine)
+            if tmp is not None:
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
+        return cls(process, stderr, stubs, package, bwrap=confine, tmp=tmp)
 
     def alive(self) -> bool:
         """Whether the process is still running."""
@@ -243,11 +251,11 @@ class ChildProcess:
     def stderr_tail(self) -> str:
         """The last 2000 bytes the process wrote to its standard error, as text."""
         try:
-            with open(os.path.join(self.tmp, "stderr"), "rb") as file:
-                file.seek(0, os.SEEK_END)
-                file.seek(max(0, file.tell() - 2000))
-                return file.read().decode("utf-8", "replace").strip()
-        except OSError:
+            # pread: the child writes at the file's offset, which the parent must not move.
+            fd = self._stderr.fileno()
+            start = max(0, os.fstat(fd).st_size - 2000)
+            return os.pread(fd, 2000, start).decode("utf-8", "replace").strip()
+        except (OSError, ValueError):
             return ""
 
     def close(self) -> None:
@@ -263,4 +271,6 @@ class ChildProcess:
                 # Closing flushes what is still buffered for a child that is gone.
                 with contextlib.suppress(BrokenPipeError, OSError):
                     stream.close()
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        self._stderr.close()
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
