@@ -1,6 +1,7 @@
 """Run a submission's code in a confined child interpreter and call it from a clean parent.
 
-The grader never runs student code in its own process. A :class:`Sandbox` starts a child
+The grader never runs student code in its own process. A
+:class:`~pendlab.grading.sandbox.parent.Sandbox` starts a child
 ``python -I`` confined by bubblewrap (:mod:`pendlab.grading.sandbox.confine`): namespaces of its
 own (network included), a read-only root file system holding only the operating system's
 ``/usr``, the Python installation, the environment and the grader's own pendlab, a fresh
@@ -9,16 +10,19 @@ and resource limits including a process limit. The course directory — ``soluti
 gradebook, other students' submissions — is not in that file system at all.
 
 The child (:mod:`pendlab.grading.sandbox.child`) runs the answer cells in a real IPython shell,
-as the student's Jupyter does. A check then receives :meth:`Sandbox.namespace`: its entries are
+as the student's Jupyter does. A check then receives
+:meth:`~pendlab.grading.sandbox.parent.Sandbox.namespace`: its entries are
 stand-ins, and calling one sends the arguments as JSON to the child, which calls the student's
 function and sends back plain data (numbers, strings, arrays, lists, tuples and dicts of those),
 validated strictly by the parent. A child that crashes, hangs, exhausts its limits or garbles
-the protocol costs the call in progress; :meth:`Sandbox.restart` brings a fresh child with the
+the protocol costs the call in progress;
+:meth:`~pendlab.grading.sandbox.parent.Sandbox.restart` brings a fresh child with the
 same answer cells for the next check.
 
 At start-up the child reports which of the course's paths it can see and which pendlab it
 imported; if it sees any, imported another pendlab than the grader's, or if the confinement
-cannot be set up, :class:`SandboxUnavailable` is raised with the cause and the fix: the grader
+cannot be set up, :class:`~pendlab.grading.sandbox.errors.SandboxUnavailable` is raised with
+the cause and the fix: the grader
 does not fall back to running student code unconfined. ``confine=False`` (or the environment
 variable ``PENDLAB_SANDBOX=unconfined``) is an explicit opt-out for a developer's laptop; it
 keeps the separate process, the limits (but the process limit) and the empty working directory,

@@ -3,7 +3,7 @@
 The child is started by :mod:`pendlab.grading.sandbox.process` (``python -I``, inside
 bubblewrap unless the instructor opted out). It reads protocol messages from its standard input
 and answers on its standard output; everything the student's code prints goes to a capped buffer
-instead. Cells run in an IPython :class:`~IPython.core.interactiveshell.InteractiveShell`, as in
+instead. Cells run in an IPython ``InteractiveShell`` (``IPython.core.interactiveshell``), as in
 the student's Jupyter: ``display``, rich outputs, line and cell magics, shell escapes, ``_`` and
 top-level ``await`` behave as in a kernel. The trust boundary is the process, not the shell:
 whatever the student's code does to the shell or to this module changes only this child, whose

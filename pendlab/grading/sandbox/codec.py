@@ -10,15 +10,16 @@ for an array or a float:
 - ``{"$d": [[key, value], ...]}``: a dict with string keys;
 - ``{"$m": {...}}``: a protocol message (top level only);
 - ``{tag: ...}``: a value of a registered class (:func:`register`), its plain data encoded as
-  above; :class:`pendlab.Params` is registered, as ``"$p"``.
+  above; :class:`~pendlab.params.Params` is registered, as ``"$p"``.
 
 Other objects do not cross: a class is known by the class itself, never by its name, so a
 student's class called ``Params`` is refused like any other object.
 
-:func:`decode` checks every node and raises :class:`ProtocolError` for anything else: nesting
-deeper than :data:`MAX_DEPTH`, a bare NaN or infinity, an unknown tag, an array whose data does
-not match its shape or whose dtype is not among the allowed ones. A line longer than
-:data:`MAX_MESSAGE` bytes is not read at all.
+:func:`decode` checks every node and raises
+:class:`~pendlab.grading.sandbox.errors.ProtocolError` for anything else: nesting deeper than
+:data:`MAX_DEPTH`, a bare NaN or infinity, an unknown tag, an array whose data does not match
+its shape or whose dtype is not among the allowed ones. A line longer than :data:`MAX_MESSAGE`
+bytes is not read at all.
 """
 
 from __future__ import annotations
@@ -91,7 +92,8 @@ def register(
         Turns a value into plain data, which :func:`encode` then encodes.
     from_wire : callable
         Makes the value again from that plain data as :func:`decode` returns it. A
-        ``TypeError`` or ``ValueError`` it raises is reported as a :class:`ProtocolError`.
+        ``TypeError`` or ``ValueError`` it raises is reported as a
+        :class:`~pendlab.grading.sandbox.errors.ProtocolError`.
 
     Raises
     ------
@@ -195,7 +197,13 @@ def _decode_float(value: Any) -> float:
 
 
 def decode(value: Any, _depth: int = 0) -> Any:
-    """Decode what :func:`encode` produced, validating every node; raise :class:`ProtocolError`."""
+    """Decode what :func:`encode` produced, validating every node.
+
+    Raises
+    ------
+    ProtocolError
+        For anything :func:`encode` does not produce, or a registered class refuses.
+    """
     import numpy as np
 
     if _depth > MAX_DEPTH:
@@ -259,7 +267,13 @@ def _reject_constant(name: str) -> Any:
 
 
 def loads(line: bytes) -> dict:
-    """The message of one line from the wire; raise :class:`ProtocolError` if it is none."""
+    """The message of one line from the wire.
+
+    Raises
+    ------
+    ProtocolError
+        If the line is not JSON, holds a bare NaN or infinity, or is not a protocol message.
+    """
     try:
         message = json.loads(line, parse_constant=_reject_constant)
     except (ValueError, RecursionError):

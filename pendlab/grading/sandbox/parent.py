@@ -23,20 +23,13 @@ from typing import Any
 from . import confine as confinement
 from .codec import decode, encode
 from .confine import confinement_requested
-from .errors import ProtocolError, SandboxUnavailable, StudentError, student_error
+from .errors import ProtocolError, SandboxUnavailable, student_error
 from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult, clean_error, clean_outputs, error_output
 from .process import ChildDied, ChildProcess
 from .spares import Spares
 
-__all__ = [
-    "CellResult",
-    "ProtocolError",
-    "Sandbox",
-    "SandboxUnavailable",
-    "StudentError",
-    "StudentFunction",
-]
+__all__ = ["Sandbox", "StudentFunction"]
 
 
 class StudentFunction:
@@ -241,7 +234,7 @@ class Sandbox:
     def call(self, name: str, *args: Any, _rules: dict | None = None, **kwargs: Any) -> Any:
         """Call the submission's function ``name`` in the child; return its decoded result.
 
-        ``_rules`` (from :meth:`_Namespace.call_bound`) names the assignment, the graded
+        ``_rules`` (from the namespace's ``call_bound``) names the assignment, the graded
         functions to replace by the grader's versions and the message that withholds pendlab's
         simulation for the call.
         """
