@@ -1,0 +1,620 @@
+"""Swinging the rod up from hanging: energy control, then a balancing gain near upright.
+
+The strategy of Åström and Furuta (2000) for the lecture's cart and uniform rod:
+
+1. **Pump energy into the rod.** The rod's energy relative to the pivot,
+   E = (2/3) m l² ω² + m g l cos φ (:func:`rod_energy`), is m g l upright at rest
+   (:func:`upright_energy`) and −m g l hanging. The second equation of motion (10) gives
+   dE/dt = −m l a ω cos φ, where a = v̇ is the acceleration of the cart, which carries the
+   pivot: the cart changes the rod's energy only through a, and most where ω cos φ is large.
+   The pivot acceleration a = n g sat(k Ê ω cos φ / ω₀), with Ê = (E − E_up)/(m g l),
+   ω₀² = 3g/(4l) and sat clipping to [−1, 1], gives dÊ/dt = −(n k/ω₀) (ω cos φ)² Ê where it
+   does not saturate, and moves Ê towards 0 where it does: the energy error never grows, and
+   dies out while the rod moves (:func:`pumping_acceleration`).
+2. **Keep the cart near the origin**: −k_r r − k_v v is added to that acceleration, and the
+   force that produces the sum is found from (1)/(11), where v̇ is affine in u
+   (:func:`swing_up_force`).
+3. **Balance near upright**: in the :class:`SwitchingRegion` the discrete-time LQR gain of the
+   upright linearisation (2)/(14) takes over (:func:`balancing_gain`).
+
+:func:`reference_controller` assembles the course's reference design, and
+:func:`check_swing_up` runs a controller as a computer does, at 100 Hz with a zero-order hold
+and the force clipped at u_max, and decides exercise 8's requirement: within
+:data:`TIME_LIMIT` the rod within :data:`ANGLE_TOLERANCE` of upright and the cart within
+:data:`CART_TOLERANCE` of the origin, both for :data:`HOLD_TIME` without a break.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .feedback import check_u_max
+from .model import dynamics, energy, equilibrium, linear_matrices
+from .params import Params, as_params
+from .saturation_bounds import UnstableModeBound, unstable_mode_bound
+from .simulation import Simulation, simulate
+
+__all__ = [
+    "ANGLE_TOLERANCE",
+    "CART_TOLERANCE",
+    "HOLD_TIME",
+    "PARAMETER_RANGE",
+    "SAMPLE_TIME",
+    "TIME_LIMIT",
+    "U_MAX",
+    "SwingUpController",
+    "SwingUpDesign",
+    "SwingUpResult",
+    "SwitchingRegion",
+    "balancing_gain",
+    "check_swing_up",
+    "draw_params",
+    "held_since",
+    "pumping_acceleration",
+    "reference_controller",
+    "rod_energy",
+    "run_digital",
+    "swing_up_force",
+    "switching_region",
+    "upright_energy",
+    "wrap_angle",
+]
+
+#: The controller's sample time [s]: it runs at 100 Hz.
+SAMPLE_TIME = 0.01
+#: The force limit of exercise 8 [N].
+U_MAX = 20.0
+#: The time within which the rod must be up and held [s].
+TIME_LIMIT = 20.0
+#: How long the rod must stay up, and the cart home, without a break [s].
+HOLD_TIME = 2.0
+#: ``|φ|`` (wrapped to (−π, π]) below which the rod counts as up [rad].
+ANGLE_TOLERANCE = 0.05
+#: ``|r|`` below which the cart counts as home [m].
+CART_TOLERANCE = 0.5
+#: The ranges of the unseen parameter sets (M, m [kg], l [m], b [kg/s]; g = 9.8 m/s²) on which
+#: the reference design meets the requirement; presets A and B lie inside, C (m = 10 kg) not.
+PARAMETER_RANGE = {"M": (0.3, 1.0), "m": (0.1, 0.5), "l": (0.5, 1.5), "b": (0.0, 10.0)}
+
+
+def _states(x: ArrayLike, name: str = "x") -> NDArray[np.float64]:
+    """x as a finite float array of shape (4,) or (4, N), or a ValueError that says so."""
+    if isinstance(x, str | bytes):
+        raise TypeError(f"{name} must be a state (r, v, phi, omega), got {type(x).__name__}")
+    try:
+        arr = np.array(x, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be a numeric state (r, v, phi, omega), got {x!r}") from None
+    if arr.ndim not in (1, 2) or arr.shape[0] != 4:
+        raise ValueError(
+            f"{name} must have shape (4,) or (4, N) with rows (r, v, phi, omega); "
+            f"got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite")
+    return arr
+
+
+def _positive(name: str, value, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
+        raise TypeError(f"{name} must be a number ({unit}), got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {value!r}")
+    return value
+
+
+def _limit(u_max) -> float:
+    """u_max as a float > 0; unlike a plain simulation, a swing-up always has a limit."""
+    u_max = check_u_max(u_max)
+    if u_max is None:
+        raise ValueError("u_max must be a number > 0 (the force limit in N), got None")
+    return u_max
+
+
+def wrap_angle(phi: ArrayLike) -> NDArray[np.float64] | float:
+    """The angle φ wrapped to (−π, π]: upright is 0, hanging is π.
+
+    Examples
+    --------
+    >>> round(wrap_angle(2 * np.pi + 0.1), 12), wrap_angle(-np.pi)
+    (0.1, 3.141592653589793)
+    """
+    wrapped = np.pi - np.mod(np.pi - np.asarray(phi, dtype=float), 2 * np.pi)
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
+    """The rod's energy relative to the pivot, E = (2/3) m l² ω² + m g l cos φ [J].
+
+    The kinetic energy of the uniform rod turning about the pivot (moment of inertia
+    (4/3) m l²) and its potential energy, zero at the pivot's height: the total energy of
+    :func:`pendlab.model.energy` with the cart at rest, v = 0, which is how it is computed.
+    It leaves out what the cart's motion adds, the part the cart's force changes directly;
+    along a motion dE/dt = −m l v̇ ω cos φ, from (10).
+
+    Parameters
+    ----------
+    x : array_like, shape (4,) or (4, N)
+        State (r, v, φ, ω), or states as columns; r and v do not enter.
+    p : Params or str
+        Parameters, or a preset name.
+
+    Returns
+    -------
+    float or ndarray of shape (N,)
+
+    Examples
+    --------
+    >>> round(rod_energy([0.0, 0.0, np.pi, 0.0], "A"), 12)  # hanging at rest: −m g l
+    -1.96
+    """
+    p = as_params(p)
+    x = _states(x)
+    x[1] = 0.0
+    return energy(x, p)
+
+
+def upright_energy(p: Params | str) -> float:
+    """E_up = m g l, the rod's energy upright at rest (:func:`rod_energy` at x = 0) [J]."""
+    return rod_energy(equilibrium("upright"), as_params(p))
+
+
+@dataclass(frozen=True)
+class SwingUpDesign:
+    """The tuning of the reference swing-up; every value is free of units.
+
+    Attributes
+    ----------
+    energy_gain : float, default 2.0
+        k of the pumping law a = n g sat(k Ê ω cos φ / ω₀).
+    acceleration_limit : float, default 0.5
+        n: the pumping acceleration is at most n g.
+    rate_floor : float, default 0.05
+        Where ``|ω cos φ| / ω₀`` is smaller, it is replaced by this value with its sign (+ at 0),
+        so that the rod at rest hanging, an equilibrium of the pure law, is pushed off it.
+    centering : float, default 0.3
+        The cart-centering terms −k_r r − k_v v are a damped spring of natural frequency
+        centering · ω₀: k_r = (centering ω₀)², k_v = 2 damping centering ω₀.
+    damping : float, default 1.0
+        The spring's damping ratio.
+    weights : tuple of float, default (10, 1, 10, 1)
+        The diagonal of the balancing gain's LQR weight Q on (r, v, φ, ω); R = 1.
+    switch_angle : float, default 0.5
+        The switching region's bound on ``|φ|`` [rad].
+    switch_margin : float, default 0.5
+        The part of the unstable mode's slab the switching region admits.
+    """
+
+    energy_gain: float = 2.0
+    acceleration_limit: float = 0.5
+    rate_floor: float = 0.05
+    centering: float = 0.3
+    damping: float = 1.0
+    weights: tuple[float, float, float, float] = (10.0, 1.0, 10.0, 1.0)
+    switch_angle: float = 0.5
+    switch_margin: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name in ("energy_gain", "acceleration_limit", "rate_floor"):
+            _positive(name, getattr(self, name), "dimensionless")
+        _positive("switch_angle", self.switch_angle, "rad")
+        for name in ("centering", "damping"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
+                raise ValueError(f"{name} must be a number >= 0, got {value!r}")
+        if not 0 < self.switch_margin <= 1:
+            raise ValueError(f"switch_margin must lie in (0, 1], got {self.switch_margin!r}")
+        weights = np.asarray(self.weights, dtype=float)
+        if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+            raise ValueError(f"weights must be 4 positive numbers, got {self.weights!r}")
+
+
+def _rod_rate(p: Params) -> float:
+    """ω₀ = √(3g/(4l)) [rad/s], of the rod's small swings about a fixed pivot:
+    ω₀² = m g l / J with J = (4/3) m l²."""
+    return math.sqrt(3.0 * p.g / (4.0 * p.l))
+
+
+def pumping_acceleration(
+    x: ArrayLike, p: Params | str, design: SwingUpDesign = SwingUpDesign()
+) -> NDArray[np.float64] | float:
+    """The pivot acceleration that pumps the rod's energy towards E_up [m/s²].
+
+    a = n g sat(k Ê σ), Ê = (E − E_up)/(m g l), σ = ω cos φ / ω₀ (with the design's floor on
+    ``|σ|``), sat clipping to [−1, 1]. Since dE/dt = −m l a ω cos φ, a σ has the sign of −Ê:
+    the energy rises while it is short of E_up and falls while it exceeds it.
+
+    Parameters
+    ----------
+    x : array_like, shape (4,) or (4, N)
+    p : Params or str
+    design : SwingUpDesign, optional
+
+    Returns
+    -------
+    float or ndarray of shape (N,)
+    """
+    p = as_params(p)
+    x = _states(x)
+    e = (rod_energy(x, p) - upright_energy(p)) / (p.m * p.g * p.l)
+    sigma = x[3] * np.cos(x[2]) / _rod_rate(p)
+    floor = design.rate_floor
+    sigma = np.where(np.abs(sigma) < floor, np.where(sigma < 0, -floor, floor), sigma)
+    a = design.acceleration_limit * p.g * np.clip(design.energy_gain * e * sigma, -1.0, 1.0)
+    return float(a) if a.ndim == 0 else a
+
+
+def swing_up_force(
+    x: ArrayLike, p: Params | str, u_max: float, design: SwingUpDesign = SwingUpDesign()
+) -> float:
+    """The force of the swing-up phase: energy pumping plus cart centering, clipped [N].
+
+    The cart is asked for a = :func:`pumping_acceleration` − k_r r − k_v v; by (1)/(11)
+    v̇ = f_v(x) + g_v(x) u is affine in u, so u = (a − v̇(u=0)) / (v̇(u=1) − v̇(u=0)), evaluated
+    with :func:`pendlab.model.dynamics`. It is then clipped to ``|u|`` ≤ u_max.
+
+    Parameters
+    ----------
+    x : array_like, shape (4,)
+    p : Params or str
+    u_max : float
+        The force limit [N].
+    design : SwingUpDesign, optional
+
+    Returns
+    -------
+    float
+    """
+    p = as_params(p)
+    x = _states(x)
+    if x.ndim != 1:
+        raise ValueError(f"x must be one state of shape (4,), got shape {x.shape}")
+    u_max = _limit(u_max)
+    w_c = design.centering * _rod_rate(p)
+    a = pumping_acceleration(x, p, design) - w_c * w_c * x[0] - 2 * design.damping * w_c * x[1]
+    free = dynamics(x, 0.0, p)[1]
+    per_newton = dynamics(x, 1.0, p)[1] - free
+    return float(np.clip((a - free) / per_newton, -u_max, u_max))
+
+
+def balancing_gain(
+    p: Params | str,
+    sample_time: float = SAMPLE_TIME,
+    weights: ArrayLike = (10.0, 1.0, 10.0, 1.0),
+) -> NDArray[np.float64]:
+    """The balancing gain K of u_k = −K x_k: discrete LQR on the sampled upright model.
+
+    The upright linearisation (2)/(14) is sampled with a zero-order hold
+    (``control.c2d``), and ``control.dlqr`` minimises Σ x_kᵀ Q x_k + u_k² with
+    Q = diag(weights).
+
+    Parameters
+    ----------
+    p : Params or str
+    sample_time : float, default :data:`SAMPLE_TIME`
+        Ts [s].
+    weights : array_like, shape (4,), default (10, 1, 10, 1)
+        The diagonal of Q.
+
+    Returns
+    -------
+    ndarray, shape (1, 4)
+    """
+    p = as_params(p)
+    sample_time = _positive("sample_time", sample_time, "the sample time in s")
+    weights = np.asarray(weights, dtype=float)
+    if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
+        raise ValueError(f"weights must be 4 positive numbers, got {weights.tolist()!r}")
+    A, B = linear_matrices(p)
+    sampled = control.c2d(control.ss(A, B, np.eye(4), np.zeros((4, 1))), sample_time, "zoh")
+    K, _, _ = control.dlqr(sampled.A, sampled.B, np.diag(weights), 1.0)
+    return np.asarray(K, dtype=float).reshape(1, 4)
+
+
+@dataclass(frozen=True, eq=False)
+class SwitchingRegion:
+    """Where the balancing gain takes over: near upright, inside the unstable mode's slab.
+
+    A state x belongs to it when ``|φ|`` < `angle` (φ wrapped to (−π, π]) and
+    ``|wᵀx|`` < `margin` · level, where z = wᵀx is the unstable mode of the upright
+    linearisation and level the largest ``|z|`` that a force within u_max can still turn back
+    (:func:`pendlab.saturation_bounds.unstable_mode_bound`, chapter 6). With the cart at rest,
+    in the (φ, ω) plane, it is the parallelogram ``|φ|`` < angle,
+    ``|λ φ + ω|`` < margin · level.
+
+    Attributes
+    ----------
+    angle : float
+        [rad]
+    margin : float
+        The part of the slab admitted, in (0, 1].
+    bound : UnstableModeBound
+    """
+
+    angle: float
+    margin: float
+    bound: UnstableModeBound
+
+    def contains(self, x: ArrayLike) -> NDArray[np.bool_] | bool:
+        """Whether the state x (4,), or each column of x (4, N), lies in the region."""
+        x = _states(x)
+        x[2] = wrap_angle(x[2])
+        inside = (np.abs(x[2]) < self.angle) & (
+            np.abs(self.bound.w @ x) < self.margin * self.bound.level
+        )
+        return bool(inside) if inside.ndim == 0 else inside
+
+
+def switching_region(
+    p: Params | str, u_max: float, angle: float = 0.5, margin: float = 0.5
+) -> SwitchingRegion:
+    """The :class:`SwitchingRegion` of parameters `p` and force limit u_max [N]."""
+    p = as_params(p)
+    u_max = _limit(u_max)
+    angle = _positive("angle", angle, "rad")
+    if not 0 < margin <= 1:
+        raise ValueError(f"margin must lie in (0, 1], got {margin!r}")
+    A, B = linear_matrices(p)
+    return SwitchingRegion(angle, float(margin), unstable_mode_bound(A, B, u_max))
+
+
+@dataclass(frozen=True, eq=False)
+class SwingUpController:
+    """The reference swing-up as a function ``controller(x) -> u`` (:func:`reference_controller`).
+
+    Outside the switching region the force is :func:`swing_up_force`; inside it, the balancing
+    law u = −K x̄ with x̄ = (r, v, φ wrapped, ω); either is clipped to ``|u|`` ≤ u_max. It keeps no
+    memory: the mode follows from the state alone.
+
+    Attributes
+    ----------
+    p : Params
+    u_max : float
+    design : SwingUpDesign
+    K : ndarray, shape (1, 4)
+        The balancing gain.
+    region : SwitchingRegion
+    """
+
+    p: Params
+    u_max: float
+    design: SwingUpDesign
+    K: NDArray[np.float64] = field(repr=False)
+    region: SwitchingRegion = field(repr=False)
+
+    def balancing(self, x: ArrayLike) -> bool:
+        """Whether the balancing gain acts at the state x."""
+        return self.region.contains(x)
+
+    def __call__(self, x: ArrayLike) -> float:
+        """The force [N] at the state x = (r, v, φ, ω)."""
+        x = _states(x)
+        if x.ndim != 1:
+            raise ValueError(f"x must be one state of shape (4,), got shape {x.shape}")
+        if not self.region.contains(x):
+            return swing_up_force(x, self.p, self.u_max, self.design)
+        x[2] = wrap_angle(x[2])
+        return float(np.clip(-(self.K @ x).item(), -self.u_max, self.u_max))
+
+
+def reference_controller(
+    p: Params | str,
+    u_max: float = U_MAX,
+    design: SwingUpDesign = SwingUpDesign(),
+    sample_time: float = SAMPLE_TIME,
+) -> SwingUpController:
+    """The course's reference swing-up for parameters `p` and force limit u_max.
+
+    Parameters
+    ----------
+    p : Params or str
+    u_max : float, default :data:`U_MAX`
+        [N].
+    design : SwingUpDesign, optional
+    sample_time : float, default :data:`SAMPLE_TIME`
+        The sample time the balancing gain is designed for [s].
+
+    Returns
+    -------
+    SwingUpController
+
+    Raises
+    ------
+    ValueError, TypeError
+        For parameters, limits or a design out of range.
+
+    Examples
+    --------
+    >>> controller = reference_controller("A")
+    >>> round(controller([0.0, 0.0, np.pi, 0.0]), 3)  # hanging at rest: a push to start
+    -0.539
+    >>> controller.balancing([0.0, 0.0, 0.01, 0.0])
+    True
+    """
+    p = as_params(p)
+    u_max = _limit(u_max)
+    if not isinstance(design, SwingUpDesign):
+        raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
+    K = balancing_gain(p, sample_time, design.weights)
+    region = switching_region(p, u_max, design.switch_angle, design.switch_margin)
+    return SwingUpController(p, u_max, design, K, region)
+
+
+def run_digital(
+    p: Params | str,
+    controller: Callable[[NDArray[np.float64]], float],
+    u_max: float = U_MAX,
+    *,
+    x0: ArrayLike | None = None,
+    t_final: float = TIME_LIMIT,
+    sample_time: float = SAMPLE_TIME,
+) -> Simulation:
+    """Run ``controller(x) -> u`` as a digital controller on the nonlinear plant (1)/(11).
+
+    At t = k Ts the controller reads the state and its force is held until the next sample
+    (zero-order hold), clipped to ``|u|`` ≤ u_max: :func:`pendlab.simulate` with a
+    ``sample_time`` and ``u_max``, recorded at every solver step.
+
+    Parameters
+    ----------
+    p : Params or str
+    controller : callable
+        ``controller(x) -> u`` with x = (r, v, φ, ω) as an array of shape (4,).
+    u_max : float, default :data:`U_MAX`
+        [N].
+    x0 : array_like, shape (4,), optional
+        Default: hanging at rest, (0, 0, π, 0).
+    t_final : float, default :data:`TIME_LIMIT`
+        [s].
+    sample_time : float, default :data:`SAMPLE_TIME`
+        [s].
+
+    Returns
+    -------
+    Simulation
+    """
+    if not callable(controller):
+        raise TypeError(
+            f"controller must be callable as controller(x) -> u, got {type(controller).__name__}"
+        )
+    u_max = _limit(u_max)
+    x0 = equilibrium("hanging") if x0 is None else x0
+    return simulate(
+        p,
+        x0,
+        t_final,
+        controller=lambda _t, x: controller(x),
+        sample_time=sample_time,
+        u_max=u_max,
+    )
+
+
+def held_since(
+    t: ArrayLike,
+    x: ArrayLike,
+    *,
+    angle: float = ANGLE_TOLERANCE,
+    cart: float = CART_TOLERANCE,
+    hold: float = HOLD_TIME,
+) -> float | None:
+    """When the rod first came up to stay: the start of the first stretch of `hold` seconds
+    with ``|φ|`` < angle (φ wrapped) and ``|r|`` < cart at every recorded time, or None.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Increasing times [s].
+    x : array_like, shape (4, T)
+        The states at those times.
+    angle, cart, hold : float
+        The tolerances [rad, m] and the length of the stretch [s].
+
+    Returns
+    -------
+    float or None
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape != (4, t.size):
+        raise ValueError(f"x must have shape (4, {t.size}) for {t.size} times, got {x.shape}")
+    for name, value in (("angle", angle), ("cart", cart), ("hold", hold)):
+        _positive(name, value, "a tolerance or a duration")
+    good = (np.abs(wrap_angle(x[2])) < angle) & (np.abs(x[0]) < cart)
+    # Stretches of consecutive good points: each starts after a bad point (or at the start).
+    edges = np.diff(np.concatenate([[False], good, [False]]).astype(int))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    for first, last in zip(starts, ends, strict=True):
+        if t[last] - t[first] >= hold - 1e-9:
+            return float(t[first])
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class SwingUpResult:
+    """The verdict of :func:`check_swing_up` on one run.
+
+    Attributes
+    ----------
+    sim : Simulation
+        The run.
+    t_up : float or None
+        The start of the first held stretch (:func:`held_since`) [s], None if there is none.
+    peak_r : float
+        The largest ``|r|`` of the run [m].
+    peak_u : float
+        The largest ``|u|`` applied [N].
+    """
+
+    sim: Simulation
+    t_up: float | None
+    peak_r: float
+    peak_u: float
+
+    @property
+    def held(self) -> bool:
+        """Whether the run meets the requirement: up and held within the time limit."""
+        return self.t_up is not None
+
+
+def check_swing_up(
+    p: Params | str,
+    controller: Callable[[NDArray[np.float64]], float],
+    u_max: float = U_MAX,
+    *,
+    x0: ArrayLike | None = None,
+    t_final: float = TIME_LIMIT,
+    sample_time: float = SAMPLE_TIME,
+) -> SwingUpResult:
+    """Exercise 8's requirement for one parameter set: does `controller` bring the rod up and
+    hold it?
+
+    The controller runs as in :func:`run_digital` from hanging at rest for `t_final`; it passes
+    when, within that time, the rod stays within :data:`ANGLE_TOLERANCE` of upright and the cart
+    within :data:`CART_TOLERANCE` of the origin for :data:`HOLD_TIME` at every recorded time.
+
+    Parameters
+    ----------
+    p, controller, u_max, x0, t_final, sample_time
+        As in :func:`run_digital`.
+
+    Returns
+    -------
+    SwingUpResult
+    """
+    sim = run_digital(p, controller, u_max, x0=x0, t_final=t_final, sample_time=sample_time)
+    return SwingUpResult(
+        sim,
+        held_since(sim.t, sim.x),
+        float(np.abs(sim.x[0]).max()),
+        float(np.abs(sim.u).max()),
+    )
+
+
+def draw_params(rng: np.random.Generator | int | None, n: int) -> list[Params]:
+    """`n` parameter sets drawn uniformly from :data:`PARAMETER_RANGE`, g = 9.8 m/s².
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator or int or None
+        A generator, or a seed for ``numpy.random.default_rng``.
+    n : int
+        How many, >= 0.
+
+    Returns
+    -------
+    list of Params
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n must be an integer >= 0, got {n!r}")
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    return [
+        Params(**{name: float(rng.uniform(*bounds)) for name, bounds in PARAMETER_RANGE.items()})
+        for _ in range(int(n))
+    ]
