@@ -14,8 +14,9 @@ The strategy of Åström and Furuta (2000) for the lecture's cart and uniform ro
 2. **Keep the cart near the origin**: −k_r r − k_v v is added to that acceleration, and the
    force that produces the sum is found from (1)/(11), where v̇ is affine in u
    (:func:`swing_up_force`).
-3. **Balance near upright**: in the :class:`SwitchingRegion` the discrete-time LQR gain of the
-   upright linearisation (2)/(14) takes over (:func:`balancing_gain`).
+3. **Balance near upright**: in the :class:`SwitchingRegion`, within 0.5 rad of upright where
+   its command stays within the limit, the discrete-time LQR gain of the upright linearisation
+   (2)/(14) takes over (:func:`balancing_gain`).
 
 :func:`reference_controller` assembles the course's reference design, and
 :func:`check_swing_up` runs a controller as a computer does, at 100 Hz with a zero-order hold
@@ -34,10 +35,9 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .feedback import check_u_max
+from .feedback import as_gain, check_u_max
 from .model import dynamics, energy, equilibrium, linear_matrices
 from .params import Params, as_params
-from .saturation_bounds import UnstableModeBound, unstable_mode_bound
 from .simulation import Simulation, simulate
 
 __all__ = [
@@ -101,6 +101,13 @@ def _states(x: ArrayLike, name: str = "x") -> NDArray[np.float64]:
     return arr
 
 
+def _one_state(x: ArrayLike) -> NDArray[np.float64]:
+    x = _states(x)
+    if x.ndim != 1:
+        raise ValueError(f"x must be one state of shape (4,), got shape {x.shape}")
+    return x
+
+
 def _positive(name: str, value, unit: str) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float | np.number):
         raise TypeError(f"{name} must be a number ({unit}), got {type(value).__name__}")
@@ -155,10 +162,13 @@ def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
     >>> round(rod_energy([0.0, 0.0, np.pi, 0.0], "A"), 12)  # hanging at rest: −m g l
     -1.96
     """
-    p = as_params(p)
-    x = _states(x)
-    x[1] = 0.0
-    return energy(x, p)
+    return _rod_energy(_states(x), as_params(p))
+
+
+def _rod_energy(x: NDArray[np.float64], p: Params) -> NDArray[np.float64] | float:
+    at_rest = x.copy()
+    at_rest[1] = 0.0
+    return energy(at_rest, p)
 
 
 def upright_energy(p: Params | str) -> float:
@@ -188,8 +198,6 @@ class SwingUpDesign:
         The diagonal of the balancing gain's LQR weight Q on (r, v, φ, ω); R = 1.
     switch_angle : float, default 0.5
         The switching region's bound on ``|φ|`` [rad].
-    switch_margin : float, default 0.5
-        The part of the unstable mode's slab the switching region admits.
     """
 
     energy_gain: float = 2.0
@@ -199,7 +207,6 @@ class SwingUpDesign:
     damping: float = 1.0
     weights: tuple[float, float, float, float] = (10.0, 1.0, 10.0, 1.0)
     switch_angle: float = 0.5
-    switch_margin: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("energy_gain", "acceleration_limit", "rate_floor"):
@@ -209,8 +216,6 @@ class SwingUpDesign:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
                 raise ValueError(f"{name} must be a number >= 0, got {value!r}")
-        if not 0 < self.switch_margin <= 1:
-            raise ValueError(f"switch_margin must lie in (0, 1], got {self.switch_margin!r}")
         weights = np.asarray(self.weights, dtype=float)
         if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
             raise ValueError(f"weights must be 4 positive numbers, got {self.weights!r}")
@@ -241,14 +246,23 @@ def pumping_acceleration(
     -------
     float or ndarray of shape (N,)
     """
-    p = as_params(p)
-    x = _states(x)
-    e = (rod_energy(x, p) - upright_energy(p)) / (p.m * p.g * p.l)
-    sigma = x[3] * np.cos(x[2]) / _rod_rate(p)
+    if not isinstance(design, SwingUpDesign):
+        raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
+    x, p = _states(x), as_params(p)
+    if x.ndim == 1:
+        return _pumping(x, p, design)
+    return np.array([_pumping(column, p, design) for column in x.T])
+
+
+def _pumping(x: NDArray[np.float64], p: Params, design: SwingUpDesign) -> float:
+    """The law for one state, in plain floats (the controller calls it at every sample)."""
+    mgl = p.m * p.g * p.l  # E_up
+    e = (_rod_energy(x, p) - mgl) / mgl
+    sigma = float(x[3]) * math.cos(float(x[2])) / _rod_rate(p)
     floor = design.rate_floor
-    sigma = np.where(np.abs(sigma) < floor, np.where(sigma < 0, -floor, floor), sigma)
-    a = design.acceleration_limit * p.g * np.clip(design.energy_gain * e * sigma, -1.0, 1.0)
-    return float(a) if a.ndim == 0 else a
+    if abs(sigma) < floor:
+        sigma = -floor if sigma < 0 else floor
+    return design.acceleration_limit * p.g * min(max(design.energy_gain * e * sigma, -1.0), 1.0)
 
 
 def swing_up_force(
@@ -272,16 +286,17 @@ def swing_up_force(
     -------
     float
     """
-    p = as_params(p)
-    x = _states(x)
-    if x.ndim != 1:
-        raise ValueError(f"x must be one state of shape (4,), got shape {x.shape}")
-    u_max = _limit(u_max)
+    if not isinstance(design, SwingUpDesign):
+        raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
+    return _swing_up_force(_one_state(x), as_params(p), _limit(u_max), design)
+
+
+def _swing_up_force(x: NDArray[np.float64], p: Params, u_max: float, design: SwingUpDesign):
     w_c = design.centering * _rod_rate(p)
-    a = pumping_acceleration(x, p, design) - w_c * w_c * x[0] - 2 * design.damping * w_c * x[1]
+    a = _pumping(x, p, design) - w_c * w_c * x[0] - 2 * design.damping * w_c * x[1]
     free = dynamics(x, 0.0, p)[1]
     per_newton = dynamics(x, 1.0, p)[1] - free
-    return float(np.clip((a - free) / per_newton, -u_max, u_max))
+    return float(min(max((a - free) / per_newton, -u_max), u_max))
 
 
 def balancing_gain(
@@ -320,49 +335,57 @@ def balancing_gain(
 
 @dataclass(frozen=True, eq=False)
 class SwitchingRegion:
-    """Where the balancing gain takes over: near upright, inside the unstable mode's slab.
+    """Where the balancing gain takes over: near upright, where it does not saturate.
 
-    A state x belongs to it when ``|φ|`` < `angle` (φ wrapped to (−π, π]) and
-    ``|wᵀx|`` < `margin` · level, where z = wᵀx is the unstable mode of the upright
-    linearisation and level the largest ``|z|`` that a force within u_max can still turn back
-    (:func:`pendlab.saturation_bounds.unstable_mode_bound`, chapter 6). With the cart at rest,
-    in the (φ, ω) plane, it is the parallelogram ``|φ|`` < angle,
-    ``|λ φ + ω|`` < margin · level.
+    A state x belongs to it when ``|φ|`` < `angle` (φ wrapped to (−π, π]) and the gain's
+    command is within the limit, ``|K x|`` < u_max: the linear region of the saturated loop
+    u = sat(−K x), the strip inside which chapter 6 finds its Lyapunov level sets. With the
+    cart at rest it is, in the (φ, ω) plane, the parallelogram ``|φ|`` < angle,
+    ``|k_φ φ + k_ω ω|`` < u_max, a strip along the band of starts the gain catches. Build it
+    with :func:`switching_region`.
 
     Attributes
     ----------
     angle : float
         [rad]
-    margin : float
-        The part of the slab admitted, in (0, 1].
-    bound : UnstableModeBound
+    K : ndarray, shape (1, 4)
+        The balancing gain of u = −K x.
+    u_max : float
+        [N]
     """
 
     angle: float
-    margin: float
-    bound: UnstableModeBound
+    K: NDArray[np.float64]
+    u_max: float
 
     def contains(self, x: ArrayLike) -> NDArray[np.bool_] | bool:
         """Whether the state x (4,), or each column of x (4, N), lies in the region."""
-        x = _states(x)
+        return self._contains(_states(x))
+
+    def _contains(self, x: NDArray[np.float64]) -> NDArray[np.bool_] | bool:
+        x = x.copy()
         x[2] = wrap_angle(x[2])
-        inside = (np.abs(x[2]) < self.angle) & (
-            np.abs(self.bound.w @ x) < self.margin * self.bound.level
-        )
+        inside = (np.abs(x[2]) < self.angle) & (np.abs(self.K[0] @ x) < self.u_max)
         return bool(inside) if inside.ndim == 0 else inside
 
 
-def switching_region(
-    p: Params | str, u_max: float, angle: float = 0.5, margin: float = 0.5
-) -> SwitchingRegion:
-    """The :class:`SwitchingRegion` of parameters `p` and force limit u_max [N]."""
-    p = as_params(p)
-    u_max = _limit(u_max)
-    angle = _positive("angle", angle, "rad")
-    if not 0 < margin <= 1:
-        raise ValueError(f"margin must lie in (0, 1], got {margin!r}")
-    A, B = linear_matrices(p)
-    return SwitchingRegion(angle, float(margin), unstable_mode_bound(A, B, u_max))
+def switching_region(K: ArrayLike, u_max: float, angle: float = 0.5) -> SwitchingRegion:
+    """The :class:`SwitchingRegion` of the gain K for the force limit u_max [N].
+
+    Parameters
+    ----------
+    K : array_like
+        The balancing gain (anything :func:`pendlab.feedback.as_gain` accepts).
+    u_max : float
+        [N], > 0.
+    angle : float, default 0.5
+        The bound on ``|φ|`` [rad], > 0.
+
+    Returns
+    -------
+    SwitchingRegion
+    """
+    return SwitchingRegion(_positive("angle", angle, "rad"), as_gain(K), _limit(u_max))
 
 
 @dataclass(frozen=True, eq=False)
@@ -395,13 +418,11 @@ class SwingUpController:
 
     def __call__(self, x: ArrayLike) -> float:
         """The force [N] at the state x = (r, v, φ, ω)."""
-        x = _states(x)
-        if x.ndim != 1:
-            raise ValueError(f"x must be one state of shape (4,), got shape {x.shape}")
-        if not self.region.contains(x):
-            return swing_up_force(x, self.p, self.u_max, self.design)
+        x = _one_state(x)
+        if not self.region._contains(x):
+            return _swing_up_force(x, self.p, self.u_max, self.design)
         x[2] = wrap_angle(x[2])
-        return float(np.clip(-(self.K @ x).item(), -self.u_max, self.u_max))
+        return min(max(-float(self.K[0] @ x), -self.u_max), self.u_max)
 
 
 def reference_controller(
@@ -427,8 +448,10 @@ def reference_controller(
 
     Raises
     ------
-    ValueError, TypeError
-        For parameters, limits or a design out of range.
+    ValueError
+        For parameters, a limit or a sample time out of range.
+    TypeError
+        For parameters or a design of the wrong type.
 
     Examples
     --------
@@ -443,7 +466,7 @@ def reference_controller(
     if not isinstance(design, SwingUpDesign):
         raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
     K = balancing_gain(p, sample_time, design.weights)
-    region = switching_region(p, u_max, design.switch_angle, design.switch_margin)
+    region = switching_region(K, u_max, design.switch_angle)
     return SwingUpController(p, u_max, design, K, region)
 
 

@@ -1,5 +1,7 @@
 """The reference swing-up: the rod's energy, the pumping law, the switch, and the requirement."""
 
+import itertools
+
 import control
 import numpy as np
 import pytest
@@ -141,23 +143,48 @@ def test_balancing_gain_stabilises_the_sampled_upright_model(preset):
 
 
 @pytest.mark.parametrize("preset", ["A", "B"])
-def test_switching_region_is_near_upright_inside_the_unstable_modes_slab(preset):
-    region = switching_region(preset, U_MAX, angle=0.5, margin=0.5)
-    assert region.contains(np.zeros(4))
-    assert region.contains([0.0, 0.0, 2 * np.pi + 0.1, 0.0])  # wrapped
+def test_switching_region_is_near_upright_where_the_gain_does_not_saturate(preset):
+    K = balancing_gain(preset)
+    region = switching_region(K, U_MAX, angle=0.5)
+    k_phi, k_omega = K[0, 2], K[0, 3]
+    half_width = U_MAX / abs(k_omega)  # of the strip |k_φ φ + k_ω ω| < u_max, cart at rest
+    for phi in (-0.45, 0.0, 0.45):
+        centre = -k_phi * phi / k_omega
+        assert region.contains([0.0, 0.0, phi, centre + 0.99 * half_width])
+        assert not region.contains([0.0, 0.0, phi, centre + 1.01 * half_width])
+    assert region.contains([0.0, 0.0, 2 * np.pi + 0.1, -k_phi * 0.1 / k_omega])  # wrapped
+    assert not region.contains([0.0, 0.0, 0.55, -k_phi * 0.55 / k_omega])  # the angle
     assert not region.contains(HANGING)
-    assert not region.contains([0.0, 0.0, 0.6, -0.6 * region.bound.eigenvalue])  # angle
-    bound = region.bound
-    level = 0.5 * bound.level
-    # along the slab's edge at the cart's rest: λφ + ω = ±0.5 level
-    for phi in (-0.3, 0.0, 0.3):
-        omega = -bound.w[2] * phi
-        assert region.contains([0.0, 0.0, phi, omega + 0.99 * level])
-        assert not region.contains([0.0, 0.0, phi, omega + 1.01 * level])
     X = random_states(200, seed=5)
     inside = region.contains(X)
     assert inside.shape == (200,)
     assert np.array_equal(inside, [region.contains(x) for x in X.T])
+
+
+def assert_gain_catches_the_switching_region(p):
+    """Every start of a grid inside the region, cart at rest, is caught within 15 s."""
+    controller = reference_controller(p, U_MAX)
+    phi0, omega0 = np.linspace(-0.6, 0.6, 19), np.linspace(-6.0, 6.0, 31)
+    PHI, OMEGA = np.meshgrid(phi0, omega0, indexing="ij")
+    grid = np.zeros((4, PHI.size))
+    grid[2], grid[3] = PHI.ravel(), OMEGA.ravel()
+    inside = controller.region.contains(grid).reshape(PHI.shape)
+    caught = pendlab.region_of_attraction(p, controller.K, phi0, omega0, u_max=U_MAX)
+    assert inside.sum() > 20
+    assert caught[inside].all(), f"{p}: {np.count_nonzero(inside & ~caught)} starts lost"
+
+
+@pytest.mark.parametrize("preset", ["A", "B"])
+def test_balancing_gain_catches_every_start_of_the_switching_region(preset):
+    assert_gain_catches_the_switching_region(pendlab.PRESETS[preset])
+
+
+@pytest.mark.slow
+def test_balancing_gain_catches_the_switching_region_at_the_corners_of_the_range():
+    for values in itertools.product(*PARAMETER_RANGE.values()):
+        assert_gain_catches_the_switching_region(
+            pendlab.Params(**dict(zip(PARAMETER_RANGE, values, strict=True)))
+        )
 
 
 # -- the requirement -----------------------------------------------------------------------------
@@ -214,9 +241,16 @@ def test_reference_design_swings_drawn_parameters_up(p):
 
 @pytest.mark.slow
 def test_reference_design_swings_fifty_drawn_sets_up():
-    # The sweep the chapter and exercise 8 rely on (about 100 s).
+    # The sweep exercise 8 relies on (about 100 s).
     times = [assert_up_and_held(p).t_up for p in draw_params(1, 50)]
     assert max(times) < 12.0
+
+
+@pytest.mark.slow
+def test_reference_design_swings_the_corners_of_the_range_up():
+    # The extremes: the longest rods with the most friction take the longest (about 12.6 s).
+    for values in itertools.product(*PARAMETER_RANGE.values()):
+        assert_up_and_held(pendlab.Params(**dict(zip(PARAMETER_RANGE, values, strict=True))))
 
 
 def test_draw_params_stays_in_the_range_and_repeats_with_its_seed():
@@ -253,12 +287,13 @@ def test_run_digital_starts_hanging_and_clips_the_force():
         (lambda: reference_controller("A", design={"energy_gain": 1}), TypeError, "design"),
         (lambda: reference_controller("A")(np.zeros(3)), ValueError, "shape"),
         (lambda: SwingUpDesign(energy_gain=-1.0), ValueError, "energy_gain"),
-        (lambda: SwingUpDesign(switch_margin=1.5), ValueError, "switch_margin"),
+        (lambda: SwingUpDesign(switch_angle=0.0), ValueError, "switch_angle"),
         (lambda: SwingUpDesign(weights=(1.0, 1.0, 1.0)), ValueError, "weights"),
         (lambda: balancing_gain("A", sample_time=0.0), ValueError, "sample_time"),
         (lambda: balancing_gain("A", weights=(1, 1, -1, 1)), ValueError, "weights"),
-        (lambda: switching_region("A", 20.0, angle=-0.1), ValueError, "angle"),
-        (lambda: switching_region("A", 20.0, margin=0.0), ValueError, "margin"),
+        (lambda: switching_region(np.ones(4), 20.0, angle=-0.1), ValueError, "angle"),
+        (lambda: switching_region(np.ones(3), 20.0), ValueError, "shape"),
+        (lambda: switching_region(np.ones(4), 0.0), ValueError, "u_max"),
         (lambda: run_digital("A", 5.0), TypeError, "callable"),
         (lambda: run_digital("A", lambda x: 0.0, None), ValueError, "u_max"),
         (lambda: check_swing_up("A", lambda x: 0.0, -1.0), ValueError, "u_max"),
