@@ -41,7 +41,7 @@ test: lint
 # The execution cache and Sphinx's incremental build look only at each page's own source, but
 # the pages compute with pendlab and read exercises/: when those change, the next build starts
 # from an empty cache and re-reads every page, rather than publishing stale results.
-BOOK_INPUTS := $(wildcard pendlab/*.py pendlab/grading/*.py book/exercises/*.py exercises/*/*.ipynb)
+BOOK_INPUTS := $(shell find pendlab -name '*.py') $(wildcard book/exercises/*.py exercises/*/*.ipynb)
 BOOK_INPUTS_STAMP := _build/.book-inputs
 
 $(BOOK_INPUTS_STAMP): $(BOOK_INPUTS)
