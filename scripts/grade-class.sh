@@ -7,12 +7,12 @@
 #   - a folder laid out as nbgrader's submitted/ is: <student>/<assignment>/<assignment>.ipynb, or
 #   - a zip downloaded from a learning platform, holding files named
 #     <student>_<anything>_<assignment>.ipynb (see FileNameCollectorPlugin in nbgrader_config.py).
-# The ASSIGNMENTs (default: all six) are autograded, feedback is written to feedback/ and every
+# The ASSIGNMENTs (default: all of them) are autograded, feedback is written to feedback/ and every
 # score to grades.csv. Run from anywhere; it works in the course directory (this repository).
 set -euo pipefail
 
 ALL=(01-nonlinear-model 02-state-feedback 03-feedback-on-nonlinear 04-saturation 05-observer
-    06-output-feedback)
+    06-output-feedback 07-sampled-control)
 # The one autograding step (it takes an assignment id or a glob); the rest stays as it is.
 AUTOGRADE=(nbgrader autograde --force)
 

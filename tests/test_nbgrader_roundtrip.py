@@ -1,6 +1,6 @@
 """The instructor's round trip on real nbgrader, in a temporary copy of the course.
 
-Generate the six releases (they must equal ``exercises/``); hand in, as students would, the
+Generate the releases (they must equal ``exercises/``); hand in, as students would, the
 complete solutions, the blank releases and submissions with typical mistakes, one of them through
 an LMS-style zip; grade them all with ``scripts/grade-class.sh`` (zip_collect, autograde,
 generate_feedback, export); then read the gradebook: full marks, zero, and for each mistake the
@@ -192,6 +192,39 @@ def _mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
             },
             {"output_feedback_gains"},
         ),
+        # Exercise 7: the pole mapping, the discrete gain, the hold and its timing, each on its own.
+        "pole-mapping-1-plus-st": (
+            "07-sampled-control",
+            {
+                "answer_discrete_place_gain": (
+                    "def discrete_place_gain(p, T, poles):\n"
+                    "    Phi, Gamma = discretize(p, T)\n"
+                    "    return control.place(Phi, Gamma, 1 + np.asarray(poles) * T)\n"
+                )
+            },
+            {"discrete_place_gain"},
+        ),
+        "continuous-gain-as-discrete": (
+            "07-sampled-control",
+            {
+                "answer_discrete_lqr_gain": (
+                    "def discrete_lqr_gain(p, T, Q, R):\n"
+                    "    sys = pendlab.linearize(p)\n"
+                    "    return control.lqr(sys.A, sys.B, Q, R)[0]\n"
+                )
+            },
+            {"discrete_lqr_gain"},
+        ),
+        "force-one-sample-late": (
+            "07-sampled-control",
+            {"answer_simulate_sampled": _sampled_loop(late=True)},
+            {"simulate_sampled"},
+        ),
+        "force-not-held": (
+            "07-sampled-control",
+            {"answer_simulate_sampled": _sampled_loop(held=False)},
+            {"simulate_sampled"},
+        ),
         # The second route, python-control blocks: full marks.
         "blocks-04": (
             "04-saturation",
@@ -241,6 +274,26 @@ def _observed_loop(*, feedback="xhat", observer_y="y", noisy_state=False) -> str
     )
 
 
+def _sampled_loop(*, late=False, held=True) -> str:
+    """Exercise 7's loop as a student writes it, the force applied one sample `late` or not
+    `held` (computed from the state inside the right-hand side)."""
+    force = "u" if held else "-(K @ x).item()"
+    delay = "        u, previous = previous, u\n" if late else ""
+    return (
+        "def simulate_sampled(p, K, x0, T, n):\n"
+        "    K = np.asarray(K, dtype=float).reshape(1, 4)\n"
+        "    X, U, previous = [np.asarray(x0, dtype=float)], [], 0.0\n"
+        "    for k in range(n):\n"
+        "        u = -(K @ X[-1]).item()\n"
+        f"{delay}"
+        f"        plant = lambda _t, x, u: pendlab.dynamics(x, {force}, p)\n"
+        "        X.append(solve_ivp(plant, (k * T, (k + 1) * T), X[-1], args=(u,),"
+        " rtol=1e-8, atol=1e-10).y[:, -1])\n"
+        "        U.append(u)\n"
+        "    return np.array(X).T, np.array(U)\n"
+    )
+
+
 MISTAKES = _mistakes()
 #: The student whose submission arrives in an LMS zip rather than in a folder.
 ZIP_STUDENT, ZIP_ASSIGNMENT = "zoe", "02-state-feedback"
@@ -275,7 +328,7 @@ def course(tmp_path_factory):
     shutil.copy2(ROOT / "nbgrader_config.py", course)
     for name in ("solutions", "scripts"):
         shutil.copytree(ROOT / name, course / name)
-    # One nbgrader run generates all six: the assignment id may be a glob.
+    # One nbgrader run generates them all: the assignment id may be a glob.
     nbgrader(course, "generate_assignment", "--force", "[0-9][0-9]-*")
 
     incoming = base / "incoming"

@@ -40,6 +40,7 @@ ASSIGNMENTS: dict[str, str] = {
     "04-saturation": "pendlab.grading.ex04_saturation",
     "05-observer": "pendlab.grading.ex05_observer",
     "06-output-feedback": "pendlab.grading.ex06_output_feedback",
+    "07-sampled-control": "pendlab.grading.ex07_sampled_control",
 }
 
 

@@ -17,11 +17,13 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import functools
+import math
 from collections.abc import Callable, Iterator, MutableMapping, Sequence
 from typing import Any
 
 import control
 import numpy as np
+import scipy.linalg
 
 from .. import criteria, kernel
 from ..model import OUTPUT_MATRIX, coefficients, dynamics, linear_matrices
@@ -245,6 +247,157 @@ def kalman_gain(p, QN, RN):
     return control.lqe(A, B, C, QN, RN)[0]
 
 
+# --- exercise 7 ----------------------------------------------------------------------------
+
+#: The longest step of the grader's sampled loop [s]: classical Runge–Kutta with the force held
+#: is accurate to about 1e-6 at it, a thousandth of what the checks tolerate
+#: (tests/test_checks.py compares it with DOP853 at rtol = 1e-12).
+SAMPLED_STEP = 0.01
+#: Exercise 7's bisection of the sample period: the start at rest, the interval [0, longest] s
+#: and the width at which it stops [s].
+SAMPLED_START = (0.0, 0.0, 0.2, 0.0)
+LONGEST_PERIOD = 2.0
+PERIOD_TOLERANCE = 1e-3
+
+
+def zoh(p, T):
+    """(Φ, Γ): the upright linearisation sampled with a zero-order hold for the period T, the
+    blocks of exp([[A, B], [0, 0]] T)."""
+    A, B, _ = _upright(p)
+    E = scipy.linalg.expm(np.block([[A, B], [np.zeros((1, 5))]]) * float(T))
+    return E[:4, :4], E[:4, 4:]
+
+
+def placed_discrete(p, T, poles):
+    """K_d with eig(Φ − ΓK_d) = e^{s T} for the continuous poles s."""
+    Phi, Gamma = zoh(p, T)
+    return control.place(Phi, Gamma, np.exp(np.asarray(poles, dtype=complex) * float(T)))
+
+
+def dlqr_sampled(p, T, Q, R):
+    """The discrete LQR gain of the sampled cost, Q_d = Q T and R_d = R T."""
+    Phi, Gamma = zoh(p, T)
+    T = float(T)
+    Q = np.asarray(Q, dtype=float)
+    R = np.asarray(R, dtype=float).reshape(1, 1)
+    return control.dlqr(Phi, Gamma, Q * T, R * T)[0]
+
+
+def _held_interval(c, x, u, h, steps):
+    """`steps` classical Runge–Kutta steps of h of the plant (11) with the force u held, from x;
+    the state reached, or None if a :data:`STOPS` condition is met on the way (the rod's fall and
+    the runaway tested after every step, as terminal events, a state that is not finite at the
+    end)."""
+    rates = kernel.rates
+    falls, runs_away = STOPS.events()
+    r, v, phi, w = x
+    for _ in range(steps):
+        _, a1, _, b1 = rates(c, v, phi, w, u)
+        v2, phi2, w2 = v + 0.5 * h * a1, phi + 0.5 * h * w, w + 0.5 * h * b1
+        _, a2, _, b2 = rates(c, v2, phi2, w2, u)
+        v3, phi3, w3 = v + 0.5 * h * a2, phi + 0.5 * h * w2, w + 0.5 * h * b2
+        _, a3, _, b3 = rates(c, v3, phi3, w3, u)
+        v4, phi4, w4 = v + h * a3, phi + h * w3, w + h * b3
+        _, a4, _, b4 = rates(c, v4, phi4, w4, u)
+        r += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+        phi += (h / 6.0) * (w + 2.0 * (w2 + w3) + w4)
+        v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        w += (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4)
+        state = (r, v, phi, w)
+        if falls(0.0, state) <= 0.0 or runs_away(0.0, state) <= 0.0:
+            return None
+    return None if STOPS.reached(state) is not None else state
+
+
+def sampled_loop(p, K, x0, T, n, *, delay: int = 0):
+    """The grader's sampled-data loop of exercise 7 on the nonlinear plant.
+
+    At t_k = k T the state is sampled and u = −K x_k computed; it is applied `delay` samples
+    later (a force computed before the first sample is 0) and held until the next sample, while
+    the plant (11) moves on (classical Runge–Kutta, steps of at most :data:`SAMPLED_STEP`).
+
+    Returns
+    -------
+    X : ndarray, shape (4, k + 1)
+        The samples x_0 … x_k; k = n unless the rod fell or the run diverged (:data:`STOPS`)
+        during interval k, whose end is not a sample.
+    U : ndarray, shape (k,)
+        The force held over each completed interval.
+    """
+    c = coefficients(as_params(p))
+    gains = _gain(K)[0].tolist()
+    T = float(T)
+    steps = max(1, math.ceil(T / SAMPLED_STEP - 1e-9))
+    h = T / steps
+    x = tuple(float(value) for value in np.asarray(x0, dtype=float).reshape(4))
+    samples, forces = [x], []
+    pending = [0.0] * delay
+    for _ in range(int(n)):
+        pending.append(-sum(k * value for k, value in zip(gains, x, strict=True)))
+        u = pending.pop(0)
+        x = _held_interval(c, x, u, h, steps)
+        if x is None:
+            break
+        samples.append(x)
+        forces.append(u)
+    return np.array(samples).T, np.array(forces)
+
+
+def sample_period_limit(p, poles, design: str) -> float:
+    """Exercise 7's bisection: the largest sample period T at which the placed gain still catches
+    the rod from :data:`SAMPLED_START` — the lower end of the final interval.
+
+    `design` "continuous" uses K with eig(A − BK) = `poles` at every T; "discrete" places
+    eig(Φ − ΓK_d) at e^{s T} for each T. Each run lasts ⌈CATCH_HORIZON / T⌉ samples.
+    """
+    if design == "continuous":
+        A, B, _ = _upright(p)
+        fixed = control.place(A, B, poles)
+    elif design != "discrete":
+        raise ValueError(f'design must be "continuous" or "discrete", got {design!r}')
+    low, high = 0.0, LONGEST_PERIOD
+    while high - low > PERIOD_TOLERANCE:
+        T = 0.5 * (low + high)
+        K = fixed if design == "continuous" else placed_discrete(p, T, poles)
+        n = math.ceil(criteria.CATCH_HORIZON / T)
+        X, _ = sampled_loop(p, K, SAMPLED_START, T, n)
+        if X.shape[1] == n + 1 and criteria.caught(X):
+            low = T
+        else:
+            high = T
+    return low
+
+
+@_reference("discretize")
+def discretize(p, T):
+    """(Φ, Γ) of the zero-order-hold sampled upright linearisation."""
+    return zoh(p, T)
+
+
+@_reference("discrete_place_gain")
+def discrete_place_gain(p, T, poles):
+    """K_d with eig(Φ − ΓK_d) = e^{s T}."""
+    return placed_discrete(p, T, poles)
+
+
+@_reference("discrete_lqr_gain")
+def discrete_lqr_gain(p, T, Q, R):
+    """control.dlqr(Φ, Γ, Q T, R T)'s gain."""
+    return dlqr_sampled(p, T, Q, R)
+
+
+@_reference("simulate_sampled")
+def simulate_sampled(p, K, x0, T, n):
+    """The sampled-data loop u_k = −K x_k, held: (X, U) at the n + 1 samples."""
+    return sampled_loop(p, K, x0, T, n)
+
+
+@_reference("largest_sample_period")
+def largest_sample_period(p, poles, design):
+    """The bisection of the largest sample period that still catches the rod."""
+    return sample_period_limit(p, poles, design)
+
+
 #: The grader's version of every graded function, per assignment.
 REFERENCES: dict[str, dict[str, Callable]] = {
     "01-nonlinear-model": {"invpend": invpend, "simulate_open_loop": simulate_open_loop},
@@ -266,6 +419,13 @@ REFERENCES: dict[str, dict[str, Callable]] = {
         "simulate_output_feedback": simulate_output_feedback,
         "kalman_gain": kalman_gain,
     },
+    "07-sampled-control": {
+        "discretize": discretize,
+        "discrete_place_gain": discrete_place_gain,
+        "discrete_lqr_gain": discrete_lqr_gain,
+        "simulate_sampled": simulate_sampled,
+        "largest_sample_period": largest_sample_period,
+    },
 }
 
 #: The functions that build a loop: pendlab's simulation is withheld while they are checked.
@@ -274,6 +434,7 @@ LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
     "03-feedback-on-nonlinear": frozenset({"simulate_feedback"}),
     "04-saturation": frozenset({"simulate_saturated", "largest_angle"}),
     "06-output-feedback": frozenset({"simulate_output_feedback"}),
+    "07-sampled-control": frozenset({"simulate_sampled", "largest_sample_period"}),
 }
 
 
