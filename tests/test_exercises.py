@@ -21,6 +21,7 @@ from nbgrader_helpers import (
 
 from pendlab.grading import ASSIGNMENTS
 from pendlab.grading.checks import FASTER_RULE
+from pendlab.grading.ex07_sampled_control import SAMPLED_WEIGHTS
 from pendlab.grading.release import release
 
 WRITTEN = list(ASSIGNMENTS)
@@ -58,6 +59,13 @@ def test_faster_than_the_controller_is_defined_as_the_checks_define_it(directory
     nb = read(notebook_path(directory, assignment))
     text = " ".join(" ".join(c.source.split()) for c in nb.cells if c.cell_type == "markdown")
     assert f"**Faster than the controller** means here that {FASTER_RULE}." in text
+
+
+@pytest.mark.parametrize("directory", [SOLUTIONS, EXERCISES])
+def test_exercise_7_states_the_weights_of_the_sampled_cost_as_its_check_grades_them(directory):
+    nb = read(notebook_path(directory, "07-sampled-control"))
+    text = " ".join(" ".join(c.source.split()) for c in nb.cells if c.cell_type == "markdown")
+    assert f"**{SAMPLED_WEIGHTS}**" in text
 
 
 @pytest.mark.parametrize("assignment", WRITTEN)

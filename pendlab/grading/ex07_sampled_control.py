@@ -43,6 +43,8 @@ POLES = (-1.0, -2.0, -3.0, -4.0)
 OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
 #: The hidden cases' weights besides Q = I₄, R = 1.
 OTHER_WEIGHTS = (np.diag([10.0, 1.0, 100.0, 1.0]), 0.1)
+#: The discrete LQR weights of the sampled cost, to first order in T, in the words of the notebook.
+SAMPLED_WEIGHTS = "Q_d = Q T, R_d = R T"
 #: The sample periods drawn for unseen cases [s].
 DRAWN_PERIODS = (0.05, 0.4)
 
@@ -183,7 +185,7 @@ def check_discrete_place_gain(answers, hidden):
     "discrete_lqr_gain",
     points=2,
     names=("discrete_lqr_gain",),
-    description="discrete_lqr_gain(p, T, Q, R) is the discrete LQR gain for Q_d = Q T, R_d = R T",
+    description=f"discrete_lqr_gain(p, T, Q, R) is the discrete LQR gain for {SAMPLED_WEIGHTS}",
 )
 def check_discrete_lqr_gain(answers, hidden):
     for p, T, (Q, R) in _design_cases("lqr", hidden, (np.eye(4), 1.0), OTHER_WEIGHTS):
@@ -207,12 +209,11 @@ def check_discrete_lqr_gain(answers, hidden):
         ):
             why = (
                 "only one of the weights is multiplied by T: the sampled cost weights the "
-                "state and the force alike, Q_d = Q T and R_d = R T"
+                f"state and the force alike, {SAMPLED_WEIGHTS}"
             )
         else:
             why = (
-                "K is not the discrete LQR gain of the zero-order-hold model for "
-                "Q_d = Q T, R_d = R T"
+                f"K is not the discrete LQR gain of the zero-order-hold model for {SAMPLED_WEIGHTS}"
             )
         raise CheckFailed(f"{why} ({where})")
 
