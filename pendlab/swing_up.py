@@ -39,6 +39,7 @@ from .feedback import as_gain, check_u_max
 from .model import dynamics, energy, equilibrium, linear_matrices
 from .params import Params, as_params
 from .simulation import Simulation, simulate
+from .simulation.validation import positive
 
 __all__ = [
     "ANGLE_TOLERANCE",
@@ -108,15 +109,6 @@ def _one_state(x: ArrayLike) -> NDArray[np.float64]:
     return x
 
 
-def _positive(name: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-        raise TypeError(f"{name} must be a number ({unit}), got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {value!r}")
-    return value
-
-
 def _limit(u_max) -> float:
     """u_max as a float > 0; unlike a plain simulation, a swing-up always has a limit."""
     u_max = check_u_max(u_max)
@@ -178,25 +170,25 @@ def upright_energy(p: Params | str) -> float:
 
 @dataclass(frozen=True)
 class SwingUpDesign:
-    """The tuning of the reference swing-up; every value is free of units.
+    """The tuning of the reference swing-up; its defaults (the signature) are the course's.
 
     Attributes
     ----------
-    energy_gain : float, default 2.0
+    energy_gain : float
         k of the pumping law a = n g sat(k Ê ω cos φ / ω₀).
-    acceleration_limit : float, default 0.5
+    acceleration_limit : float
         n: the pumping acceleration is at most n g.
-    rate_floor : float, default 0.05
+    rate_floor : float
         Where ``|ω cos φ| / ω₀`` is smaller, it is replaced by this value with its sign (+ at 0),
         so that the rod at rest hanging, an equilibrium of the pure law, is pushed off it.
-    centering : float, default 0.3
+    centering : float
         The cart-centering terms −k_r r − k_v v are a damped spring of natural frequency
         centering · ω₀: k_r = (centering ω₀)², k_v = 2 damping centering ω₀.
-    damping : float, default 1.0
+    damping : float
         The spring's damping ratio.
-    weights : tuple of float, default (10, 1, 10, 1)
+    weights : tuple
         The diagonal of the balancing gain's LQR weight Q on (r, v, φ, ω); R = 1.
-    switch_angle : float, default 0.5
+    switch_angle : float
         The switching region's bound on ``|φ|`` [rad].
     """
 
@@ -210,8 +202,8 @@ class SwingUpDesign:
 
     def __post_init__(self) -> None:
         for name in ("energy_gain", "acceleration_limit", "rate_floor"):
-            _positive(name, getattr(self, name), "dimensionless")
-        _positive("switch_angle", self.switch_angle, "rad")
+            positive(name, getattr(self, name))
+        positive("switch_angle", self.switch_angle, unit=" (in rad)")
         for name in ("centering", "damping"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
@@ -323,7 +315,7 @@ def balancing_gain(
     ndarray, shape (1, 4)
     """
     p = as_params(p)
-    sample_time = _positive("sample_time", sample_time, "the sample time in s")
+    sample_time = positive("sample_time", sample_time, unit=" (the sample time in s)")
     weights = np.asarray(weights, dtype=float)
     if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
         raise ValueError(f"weights must be 4 positive numbers, got {weights.tolist()!r}")
@@ -347,11 +339,11 @@ class SwitchingRegion:
     Attributes
     ----------
     angle : float
-        [rad]
-    K : ndarray, shape (1, 4)
-        The balancing gain of u = −K x.
+        The bound on ``|φ|`` [rad].
+    K : numpy.ndarray
+        The balancing gain of u = −K x, shape (1, 4).
     u_max : float
-        [N]
+        The force limit [N].
     """
 
     angle: float
@@ -385,7 +377,7 @@ def switching_region(K: ArrayLike, u_max: float, angle: float = 0.5) -> Switchin
     -------
     SwitchingRegion
     """
-    return SwitchingRegion(_positive("angle", angle, "rad"), as_gain(K), _limit(u_max))
+    return SwitchingRegion(positive("angle", angle, unit=" (in rad)"), as_gain(K), _limit(u_max))
 
 
 @dataclass(frozen=True, eq=False)
@@ -399,11 +391,15 @@ class SwingUpController:
     Attributes
     ----------
     p : Params
+        The parameters it was designed for.
     u_max : float
+        The force limit [N].
     design : SwingUpDesign
-    K : ndarray, shape (1, 4)
-        The balancing gain.
+        The tuning.
+    K : numpy.ndarray
+        The balancing gain, shape (1, 4).
     region : SwitchingRegion
+        Where the balancing gain acts.
     """
 
     p: Params
@@ -548,7 +544,7 @@ def held_since(
     if x.ndim != 2 or x.shape != (4, t.size):
         raise ValueError(f"x must have shape (4, {t.size}) for {t.size} times, got {x.shape}")
     for name, value in (("angle", angle), ("cart", cart), ("hold", hold)):
-        _positive(name, value, "a tolerance or a duration")
+        positive(name, value)
     good = (np.abs(wrap_angle(x[2])) < angle) & (np.abs(x[0]) < cart)
     # Stretches of consecutive good points: each starts after a bad point (or at the start).
     edges = np.diff(np.concatenate([[False], good, [False]]).astype(int))
