@@ -16,6 +16,7 @@ parts:
       - file: saturation
       - file: observers
       - file: sampling
+      - file: swinging_up
       - file: exercises/index
         sections:
           - file: exercises/01-nonlinear-model
