@@ -1,0 +1,220 @@
+"""Exercise 8's requirement: run a controller as a computer does and decide whether it swings up.
+
+:func:`check_swing_up` runs a controller at 100 Hz with a zero-order hold and the force clipped
+at u_max (:func:`run_digital`) and decides: within :data:`TIME_LIMIT` the rod within
+:data:`ANGLE_TOLERANCE` of upright and the cart within :data:`CART_TOLERANCE` of the origin,
+both for :data:`HOLD_TIME` without a break (:func:`held_since`). :func:`draw_params` draws the
+unseen parameter sets of :data:`PARAMETER_RANGE`, on which the reference design meets it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..model import equilibrium
+from ..params import Params
+from ..simulation import Simulation, simulate
+from ..simulation.validation import positive
+from .controller import SAMPLE_TIME, U_MAX, _limit, wrap_angle
+
+__all__ = [
+    "ANGLE_TOLERANCE",
+    "CART_TOLERANCE",
+    "HOLD_TIME",
+    "PARAMETER_RANGE",
+    "TIME_LIMIT",
+    "SwingUpResult",
+    "check_swing_up",
+    "draw_params",
+    "held_since",
+    "run_digital",
+]
+
+#: The time within which the rod must be up and held [s].
+TIME_LIMIT = 20.0
+#: How long the rod must stay up, and the cart home, without a break [s].
+HOLD_TIME = 2.0
+#: ``|φ|`` (wrapped to (−π, π]) below which the rod counts as up [rad].
+ANGLE_TOLERANCE = 0.05
+#: ``|r|`` below which the cart counts as home [m].
+CART_TOLERANCE = 0.5
+#: The ranges of the unseen parameter sets (M, m [kg], l [m], b [kg/s]; g = 9.8 m/s²) on which
+#: the reference design meets the requirement; presets A and B lie inside, C (m = 10 kg) not.
+PARAMETER_RANGE = {"M": (0.3, 1.0), "m": (0.1, 0.5), "l": (0.5, 1.5), "b": (0.0, 10.0)}
+
+
+def run_digital(
+    p: Params | str,
+    controller: Callable[[NDArray[np.float64]], float],
+    u_max: float = U_MAX,
+    *,
+    x0: ArrayLike | None = None,
+    t_final: float = TIME_LIMIT,
+    sample_time: float = SAMPLE_TIME,
+) -> Simulation:
+    """Run ``controller(x) -> u`` as a digital controller on the nonlinear plant (1)/(11).
+
+    At t = k Ts the controller reads the state and its force is held until the next sample
+    (zero-order hold), clipped to ``|u|`` ≤ u_max: :func:`pendlab.simulate` with a
+    ``sample_time`` and ``u_max``, recorded at every solver step.
+
+    Parameters
+    ----------
+    p : Params or str
+    controller : callable
+        ``controller(x) -> u`` with x = (r, v, φ, ω) as an array of shape (4,).
+    u_max : float, default :data:`~pendlab.swing_up.controller.U_MAX`
+        [N].
+    x0 : array_like, shape (4,), optional
+        Default: hanging at rest, (0, 0, π, 0).
+    t_final : float, default :data:`TIME_LIMIT`
+        [s].
+    sample_time : float, default :data:`~pendlab.swing_up.controller.SAMPLE_TIME`
+        [s].
+
+    Returns
+    -------
+    Simulation
+    """
+    if not callable(controller):
+        raise TypeError(
+            f"controller must be callable as controller(x) -> u, got {type(controller).__name__}"
+        )
+    u_max = _limit(u_max)
+    x0 = equilibrium("hanging") if x0 is None else x0
+    return simulate(
+        p,
+        x0,
+        t_final,
+        controller=lambda _t, x: controller(x),
+        sample_time=sample_time,
+        u_max=u_max,
+    )
+
+
+def held_since(
+    t: ArrayLike,
+    x: ArrayLike,
+    *,
+    angle: float = ANGLE_TOLERANCE,
+    cart: float = CART_TOLERANCE,
+    hold: float = HOLD_TIME,
+) -> float | None:
+    """When the rod first came up to stay: the start of the first stretch of `hold` seconds
+    with ``|φ|`` < angle (φ wrapped) and ``|r|`` < cart at every recorded time, or None.
+
+    Parameters
+    ----------
+    t : array_like, shape (T,)
+        Increasing times [s].
+    x : array_like, shape (4, T)
+        The states at those times.
+    angle, cart, hold : float
+        The tolerances [rad, m] and the length of the stretch [s].
+
+    Returns
+    -------
+    float or None
+    """
+    t = np.asarray(t, dtype=float).reshape(-1)
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape != (4, t.size):
+        raise ValueError(f"x must have shape (4, {t.size}) for {t.size} times, got {x.shape}")
+    for name, value in (("angle", angle), ("cart", cart), ("hold", hold)):
+        positive(name, value)
+    good = (np.abs(wrap_angle(x[2])) < angle) & (np.abs(x[0]) < cart)
+    # Stretches of consecutive good points: each starts after a bad point (or at the start).
+    edges = np.diff(np.concatenate([[False], good, [False]]).astype(int))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    for first, last in zip(starts, ends, strict=True):
+        if t[last] - t[first] >= hold - 1e-9:
+            return float(t[first])
+    return None
+
+
+@dataclass(frozen=True, eq=False)
+class SwingUpResult:
+    """The verdict of :func:`check_swing_up` on one run.
+
+    Attributes
+    ----------
+    sim : Simulation
+        The run.
+    t_up : float or None
+        The start of the first held stretch (:func:`held_since`) [s], None if there is none.
+    peak_r : float
+        The largest ``|r|`` of the run [m].
+    peak_u : float
+        The largest ``|u|`` applied [N].
+    """
+
+    sim: Simulation
+    t_up: float | None
+    peak_r: float
+    peak_u: float
+
+    @property
+    def held(self) -> bool:
+        """Whether the run meets the requirement: up and held within the time limit."""
+        return self.t_up is not None
+
+
+def check_swing_up(
+    p: Params | str,
+    controller: Callable[[NDArray[np.float64]], float],
+    u_max: float = U_MAX,
+    *,
+    x0: ArrayLike | None = None,
+    t_final: float = TIME_LIMIT,
+    sample_time: float = SAMPLE_TIME,
+) -> SwingUpResult:
+    """Exercise 8's requirement for one parameter set: does `controller` bring the rod up and
+    hold it?
+
+    The controller runs as in :func:`run_digital` from hanging at rest for `t_final`; it passes
+    when, within that time, the rod stays within :data:`ANGLE_TOLERANCE` of upright and the cart
+    within :data:`CART_TOLERANCE` of the origin for :data:`HOLD_TIME` at every recorded time.
+
+    Parameters
+    ----------
+    p, controller, u_max, x0, t_final, sample_time
+        As in :func:`run_digital`.
+
+    Returns
+    -------
+    SwingUpResult
+    """
+    sim = run_digital(p, controller, u_max, x0=x0, t_final=t_final, sample_time=sample_time)
+    return SwingUpResult(
+        sim,
+        held_since(sim.t, sim.x),
+        float(np.abs(sim.x[0]).max()),
+        float(np.abs(sim.u).max()),
+    )
+
+
+def draw_params(rng: np.random.Generator | int | None, n: int) -> list[Params]:
+    """`n` parameter sets drawn uniformly from :data:`PARAMETER_RANGE`, g = 9.8 m/s².
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator or int or None
+        A generator, or a seed for ``numpy.random.default_rng``.
+    n : int
+        How many, >= 0.
+
+    Returns
+    -------
+    list of Params
+    """
+    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
+        raise ValueError(f"n must be an integer >= 0, got {n!r}")
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    return [
+        Params(**{name: float(rng.uniform(*bounds)) for name, bounds in PARAMETER_RANGE.items()})
+        for _ in range(int(n))
+    ]
