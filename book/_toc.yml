@@ -25,6 +25,7 @@ parts:
           - file: exercises/04-saturation
           - file: exercises/05-observer
           - file: exercises/06-output-feedback
+          - file: exercises/07-sampled-control
       - file: instructors
   - caption: Appendices
     chapters:
