@@ -557,7 +557,7 @@ def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> st
     return " ".join(text)
 
 
-#: The rule of every check, as the pages and chapter 10 state it.
+#: The rule of every check, as the pages and the instructors' chapter state it.
 RULE = (
     "**Each check grades one function.** Where the graded function calls another graded "
     "function of yours, the grader's version of that other one is used while the check runs, "
