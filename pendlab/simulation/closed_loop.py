@@ -68,10 +68,14 @@ def _luenberger_rhs(c, observer: LuenbergerObserver, law: ControlLaw, limit, n_a
     g0, g1, g2, g3 = b.tolist()
     (l00, l01), (l10, l11), (l20, l21), (l30, l31) = L.tolist()
     s0, s1 = (float(value) for value in n_s)
+    # A gain is applied in plain floats, as the unobserved loop does: no array per evaluation.
+    k0, k1, k2, k3 = law.gain.tolist() if law.gain is not None else (0.0,) * 4
+    function = law if law.gain is None else None
 
     def rhs(t, z):
         r, v, phi, w, h0, h1, h2, h3 = z.tolist()
-        u_cmd = law(t, z[4:])
+        gained = -(k0 * h0 + k1 * h1 + k2 * h2 + k3 * h3)
+        u_cmd = gained if function is None else function(t, z[4:])
         u_obs = clip(u_cmd, limit)
         y0 = r + s0
         y1 = phi + s1
