@@ -28,7 +28,9 @@ import scipy.linalg
 from .. import criteria, kernel
 from ..model import OUTPUT_MATRIX, coefficients, dynamics, linear_matrices
 from ..params import as_params
+from ..simulation.held import held_run
 from ..simulation.reference import FOLLOW_SWINGS, Stops, reference_run
+from ..swing_up import controller as swing
 
 __all__ = [
     "LOOP_FUNCTIONS",
@@ -249,10 +251,6 @@ def kalman_gain(p, QN, RN):
 
 # --- exercise 7 ----------------------------------------------------------------------------
 
-#: The longest step of the grader's sampled loop [s]: classical Runge–Kutta with the force held
-#: is accurate to about 1e-6 at it, a thousandth of what the checks tolerate
-#: (tests/test_checks.py compares it with DOP853 at rtol = 1e-12).
-SAMPLED_STEP = 0.01
 #: Exercise 7's bisection of the sample period: the start at rest, the interval [0, longest] s
 #: and the width at which it stops [s].
 SAMPLED_START = (0.0, 0.0, 0.2, 0.0)
@@ -283,38 +281,13 @@ def dlqr_sampled(p, T, Q, R):
     return control.dlqr(Phi, Gamma, Q * T, R * T)[0]
 
 
-def _held_interval(c, x, u, h, steps):
-    """`steps` classical Runge–Kutta steps of h of the plant (11) with the force u held, from x;
-    the state reached, or None if a :data:`STOPS` condition is met on the way (the rod's fall and
-    the runaway tested after every step, as terminal events, a state that is not finite at the
-    end)."""
-    rates = kernel.rates
-    falls, runs_away = STOPS.events()
-    r, v, phi, w = x
-    for _ in range(steps):
-        _, a1, _, b1 = rates(c, v, phi, w, u)
-        v2, phi2, w2 = v + 0.5 * h * a1, phi + 0.5 * h * w, w + 0.5 * h * b1
-        _, a2, _, b2 = rates(c, v2, phi2, w2, u)
-        v3, phi3, w3 = v + 0.5 * h * a2, phi + 0.5 * h * w2, w + 0.5 * h * b2
-        _, a3, _, b3 = rates(c, v3, phi3, w3, u)
-        v4, phi4, w4 = v + h * a3, phi + h * w3, w + h * b3
-        _, a4, _, b4 = rates(c, v4, phi4, w4, u)
-        r += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
-        phi += (h / 6.0) * (w + 2.0 * (w2 + w3) + w4)
-        v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        w += (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4)
-        state = (r, v, phi, w)
-        if falls(0.0, state) <= 0.0 or runs_away(0.0, state) <= 0.0:
-            return None
-    return None if STOPS.reached(state) is not None else state
-
-
 def sampled_loop(p, K, x0, T, n, *, delay: int = 0):
     """The grader's sampled-data loop of exercise 7 on the nonlinear plant.
 
     At t_k = k T the state is sampled and u = −K x_k computed; it is applied `delay` samples
     later (a force computed before the first sample is 0) and held until the next sample, while
-    the plant (11) moves on (classical Runge–Kutta, steps of at most :data:`SAMPLED_STEP`).
+    the plant (11) moves on (:func:`pendlab.simulation.held.held_run`: classical Runge–Kutta,
+    steps of at most :data:`~pendlab.simulation.held.MAX_STEP`).
 
     Returns
     -------
@@ -324,23 +297,13 @@ def sampled_loop(p, K, x0, T, n, *, delay: int = 0):
     U : ndarray, shape (k,)
         The force held over each completed interval.
     """
-    c = coefficients(as_params(p))
     gains = _gain(K)[0].tolist()
-    T = float(T)
-    steps = max(1, math.ceil(T / SAMPLED_STEP - 1e-9))
-    h = T / steps
-    x = tuple(float(value) for value in np.asarray(x0, dtype=float).reshape(4))
-    samples, forces = [x], []
-    pending = [0.0] * delay
-    for _ in range(int(n)):
-        pending.append(-sum(k * value for k, value in zip(gains, x, strict=True)))
-        u = pending.pop(0)
-        x = _held_interval(c, x, u, h, steps)
-        if x is None:
-            break
-        samples.append(x)
-        forces.append(u)
-    return np.array(samples).T, np.array(forces)
+
+    def law(x):
+        return -sum(k * value for k, value in zip(gains, x, strict=True))
+
+    run = held_run(as_params(p), law, x0, float(T), int(n), delay=delay, stops=STOPS)
+    return run.x, run.u
 
 
 def sample_period_limit(p, poles, design: str) -> float:
@@ -398,6 +361,55 @@ def largest_sample_period(p, poles, design):
     return sample_period_limit(p, poles, design)
 
 
+# --- exercise 8 ----------------------------------------------------------------------------
+
+
+def _state(x) -> np.ndarray:
+    return np.array(x, dtype=float).reshape(4)
+
+
+@_reference("rod_energy")
+def rod_energy(x, p):
+    """E = (2/3) m l² ω² + m g l cos φ."""
+    return float(swing._rod_energy(_state(x), as_params(p)))
+
+
+@_reference("pumping_acceleration")
+def pumping_acceleration(x, p):
+    """The course's pumping law a = n g sat(k Ê ω cos φ / ω₀)."""
+    return swing._pumping(_state(x), as_params(p), swing.SwingUpDesign())
+
+
+@_reference("swing_up_force")
+def swing_up_force(x, p, u_max):
+    """The force for the pumping acceleration with the cart centred, clipped."""
+    return swing._swing_up_force(_state(x), as_params(p), float(u_max), swing.SwingUpDesign())
+
+
+@_reference("balancing_gain")
+def balancing_gain(p):
+    """Discrete LQR at 100 Hz with the course's weights."""
+    design = swing.SwingUpDesign()
+    return swing._balancing_gain(as_params(p), swing.SAMPLE_TIME, np.array(design.weights))
+
+
+@_reference("in_balancing_region")
+def in_balancing_region(x, K, u_max):
+    """Within 0.5 rad of upright, where the gain's command is within the limit."""
+    region = swing.SwitchingRegion(swing.SwingUpDesign().switch_angle, _gain(K), float(u_max))
+    return bool(region._contains(_state(x)))
+
+
+@_reference("swing_up_controller")
+def swing_up_controller(p, u_max):
+    """The course's reference swing-up as a function of the state."""
+    p, u_max, design = as_params(p), float(u_max), swing.SwingUpDesign()
+    K = swing._balancing_gain(p, swing.SAMPLE_TIME, np.array(design.weights))
+    region = swing.SwitchingRegion(design.switch_angle, K, u_max)
+    controller = swing.SwingUpController(p, u_max, design, K, region)
+    return lambda x: controller._force(_state(x))
+
+
 #: The grader's version of every graded function, per assignment.
 REFERENCES: dict[str, dict[str, Callable]] = {
     "01-nonlinear-model": {"invpend": invpend, "simulate_open_loop": simulate_open_loop},
@@ -426,15 +438,33 @@ REFERENCES: dict[str, dict[str, Callable]] = {
         "simulate_sampled": simulate_sampled,
         "largest_sample_period": largest_sample_period,
     },
+    "08-swing-up": {
+        "rod_energy": rod_energy,
+        "pumping_acceleration": pumping_acceleration,
+        "swing_up_force": swing_up_force,
+        "balancing_gain": balancing_gain,
+        "in_balancing_region": in_balancing_region,
+        "swing_up_controller": swing_up_controller,
+    },
 }
 
-#: The functions that build a loop: pendlab's simulation is withheld while they are checked.
+#: The functions that build a loop, or write a controller: pendlab's simulation (and its
+#: reference swing-up) is withheld while they are checked.
 LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
     "01-nonlinear-model": frozenset({"simulate_open_loop"}),
     "03-feedback-on-nonlinear": frozenset({"simulate_feedback"}),
     "04-saturation": frozenset({"simulate_saturated", "largest_angle"}),
     "06-output-feedback": frozenset({"simulate_output_feedback"}),
     "07-sampled-control": frozenset({"simulate_sampled", "largest_sample_period"}),
+    "08-swing-up": frozenset(REFERENCES["08-swing-up"]),
+}
+
+#: What the withheld functions say where an exercise asks for more than a loop.
+_OWN_DESIGN = {
+    "08-swing-up": (
+        "exercise 8 asks you to write the swing-up yourself; pendlab.swing_up is the "
+        "chapter's reference design, which the grader compares yours with"
+    ),
 }
 
 
@@ -443,6 +473,8 @@ def loop_message(assignment: str, name: str) -> str | None:
     if they stay available."""
     if name not in LOOP_FUNCTIONS.get(assignment, ()):
         return None
+    if assignment in _OWN_DESIGN:
+        return _OWN_DESIGN[assignment]
     return (
         f"exercise {int(assignment[:2])} asks you to build this loop yourself, with "
         "python-control (control.nlsys blocks joined by control.interconnect, run by "

@@ -41,7 +41,8 @@ class Stops:
 
     def reached(self, x: NDArray[np.float64]) -> str | None:
         """The condition a state x (r, v, φ, ω, …) has reached: "fell", "diverged" or None."""
-        if not np.all(np.isfinite(x)) or abs(x[0]) >= self.r_max:
+        # Plain floats: the fixed-step loops test every step.
+        if not all(map(math.isfinite, x)) or abs(x[0]) >= self.r_max:
             return "diverged"
         if self.fall and abs(x[2]) >= criteria.FALL_ANGLE:
             return "fell"

@@ -36,6 +36,7 @@ from ..feedback import as_gain, check_u_max
 from ..model import dynamics, energy, equilibrium, linear_matrices
 from ..params import Params, as_params
 from ..simulation.validation import positive
+from ..simulation.withholding import require_available
 
 __all__ = [
     "SAMPLE_TIME",
@@ -129,6 +130,7 @@ def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
     >>> round(rod_energy([0.0, 0.0, np.pi, 0.0], "A"), 12)  # hanging at rest: −m g l
     -1.96
     """
+    require_available("swing_up.rod_energy")
     return _rod_energy(_states(x), as_params(p))
 
 
@@ -215,6 +217,7 @@ def pumping_acceleration(
     """
     if not isinstance(design, SwingUpDesign):
         raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
+    require_available("swing_up.pumping_acceleration")
     x, p = _states(x), as_params(p)
     if x.ndim == 1:
         return _pumping(x, p, design)
@@ -255,6 +258,7 @@ def swing_up_force(
     """
     if not isinstance(design, SwingUpDesign):
         raise TypeError(f"design must be a SwingUpDesign, got {type(design).__name__}")
+    require_available("swing_up.swing_up_force")
     return _swing_up_force(_one_state(x), as_params(p), _limit(u_max), design)
 
 
@@ -289,11 +293,16 @@ def balancing_gain(
     -------
     ndarray, shape (1, 4)
     """
+    require_available("swing_up.balancing_gain")
     p = as_params(p)
     sample_time = positive("sample_time", sample_time, unit=" (the sample time in s)")
     weights = np.asarray(weights, dtype=float)
     if weights.shape != (4,) or not np.all(np.isfinite(weights)) or np.any(weights <= 0):
         raise ValueError(f"weights must be 4 positive numbers, got {weights.tolist()!r}")
+    return _balancing_gain(p, sample_time, weights)
+
+
+def _balancing_gain(p: Params, sample_time: float, weights) -> NDArray[np.float64]:
     A, B = linear_matrices(p)
     sampled = control.c2d(control.ss(A, B, np.eye(4), np.zeros((4, 1))), sample_time, "zoh")
     K, _, _ = control.dlqr(sampled.A, sampled.B, np.diag(weights), 1.0)
@@ -327,6 +336,7 @@ class SwitchingRegion:
 
     def contains(self, x: ArrayLike) -> NDArray[np.bool_] | bool:
         """Whether the state x (4,), or each column of x (4, N), lies in the region."""
+        require_available("swing_up.SwitchingRegion.contains")
         return self._contains(_states(x))
 
     def _contains(self, x: NDArray[np.float64]) -> NDArray[np.bool_] | bool:
@@ -389,7 +399,10 @@ class SwingUpController:
 
     def __call__(self, x: ArrayLike) -> float:
         """The force [N] at the state x = (r, v, φ, ω)."""
-        x = _one_state(x)
+        require_available("swing_up.SwingUpController")
+        return self._force(_one_state(x))
+
+    def _force(self, x: NDArray[np.float64]) -> float:
         if not self.region._contains(x):
             return _swing_up_force(x, self.p, self.u_max, self.design)
         x[2] = wrap_angle(x[2])
@@ -432,6 +445,7 @@ def reference_controller(
     >>> controller.balancing([0.0, 0.0, 0.01, 0.0])
     True
     """
+    require_available("swing_up.reference_controller")
     p = as_params(p)
     u_max = _limit(u_max)
     if not isinstance(design, SwingUpDesign):

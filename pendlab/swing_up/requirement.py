@@ -9,17 +9,20 @@ unseen parameter sets of :data:`PARAMETER_RANGE`, on which the reference design 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import equilibrium
-from ..params import Params
-from ..simulation import Simulation, simulate
+from ..model import OUTPUT_MATRIX, equilibrium
+from ..params import Params, as_params
+from ..simulation import Simulation
+from ..simulation.held import held_run
+from ..simulation.reference import FOLLOW_SWINGS
 from ..simulation.validation import positive
-from .controller import SAMPLE_TIME, U_MAX, _limit, wrap_angle
+from .controller import SAMPLE_TIME, U_MAX, _limit, _one_state, wrap_angle
 
 __all__ = [
     "ANGLE_TOLERANCE",
@@ -59,8 +62,9 @@ def run_digital(
     """Run ``controller(x) -> u`` as a digital controller on the nonlinear plant (1)/(11).
 
     At t = k Ts the controller reads the state and its force is held until the next sample
-    (zero-order hold), clipped to ``|u|`` ≤ u_max: :func:`pendlab.simulate` with a
-    ``sample_time`` and ``u_max``, recorded at every solver step.
+    (zero-order hold), clipped to ``|u|`` ≤ u_max; the plant moves on by classical Runge–Kutta
+    in steps of at most 10 ms (:func:`pendlab.simulation.held.held_run`). The record holds the
+    samples: ``sim.u[k]`` is the force held from ``sim.t[k]`` on.
 
     Parameters
     ----------
@@ -72,27 +76,53 @@ def run_digital(
     x0 : array_like, shape (4,), optional
         Default: hanging at rest, (0, 0, π, 0).
     t_final : float, default :data:`TIME_LIMIT`
-        [s].
+        [s]; the run lasts ⌈t_final / sample_time⌉ sample periods.
     sample_time : float, default :data:`~pendlab.swing_up.controller.SAMPLE_TIME`
         [s].
 
     Returns
     -------
     Simulation
+        ``status`` "diverged" if the cart ran beyond 100 m or the state stopped being finite.
+
+    Raises
+    ------
+    ValueError
+        For a controller that returns anything but a finite number, and for arguments out of
+        range.
     """
     if not callable(controller):
         raise TypeError(
             f"controller must be callable as controller(x) -> u, got {type(controller).__name__}"
         )
+    p = as_params(p)
     u_max = _limit(u_max)
-    x0 = equilibrium("hanging") if x0 is None else x0
-    return simulate(
-        p,
-        x0,
-        t_final,
-        controller=lambda _t, x: controller(x),
-        sample_time=sample_time,
+    t_final = positive("t_final", t_final, unit=" (in s)")
+    sample_time = positive("sample_time", sample_time, unit=" (Ts in s)")
+    x0 = equilibrium("hanging") if x0 is None else _one_state(x0)
+    n = math.ceil(t_final / sample_time - 1e-9)
+    run = held_run(
+        p, lambda x: controller(np.array(x)), x0, sample_time, n, u_max=u_max, stops=FOLLOW_SWINGS
+    )
+    k = run.u.size
+    x = run.x
+    if run.stopped is not None:  # the last sample before the run left the bounded region
+        message = (
+            f"diverged: the state left the bounded region before t = {(k + 1) * sample_time:.4g} s"
+        )
+    else:
+        message = f"digital controller at {1 / sample_time:.4g} Hz for {k} samples"
+    return Simulation(
+        t=sample_time * np.arange(k + 1),
+        x=x,
+        u=np.r_[run.u, run.u[-1:] if k else 0.0],
+        y=OUTPUT_MATRIX @ x,
+        xhat=None,
+        status="ok" if run.stopped is None else "diverged",
+        message=message,
+        params=p,
         u_max=u_max,
+        sample_time=sample_time,
     )
 
 

@@ -1,0 +1,209 @@
+"""A digital controller on the nonlinear plant with a fixed step: sample, compute, hold.
+
+At t_k = k T the state x_k is sampled and the controller's force computed from it; the force is
+held over [t_k, t_(k+1)) (a zero-order hold, optionally clipped to ``|u|`` ≤ u_max and applied
+whole samples late) while classical Runge–Kutta moves the plant (11), through
+:func:`pendlab.kernel.rates` in plain floats, in steps of at most :data:`MAX_STEP`. A fixed step
+costs four evaluations of (11) per step and no solver restart per sample: the grader's loops of
+exercises 7 and 8 and :func:`pendlab.swing_up.run_digital` run here.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import kernel
+from ..model import coefficients
+from ..params import Params
+from .laws import ControllerError
+from .reference import Stops
+
+__all__ = ["MAX_STEP", "HeldRun", "held_run"]
+
+#: The longest Runge–Kutta step [s]; a sample period is cut into equal steps no longer than it.
+#: With the force held, classical Runge–Kutta is accurate to about 1e-6 at it, a thousandth of
+#: what exercise 7's checks tolerate (tests/test_checks.py compares it with DOP853 at
+#: rtol = 1e-12).
+MAX_STEP = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class HeldRun:
+    """The samples of a :func:`held_run`. Its fields:
+
+    ``x``, shape (4, k + 1)
+        The samples x_0 … x_k; k = n unless a :class:`~pendlab.simulation.Stops` condition was
+        reached during interval k, whose end is then not a sample.
+    ``u``, shape (k,)
+        The force applied over each completed interval (clipped, delayed).
+    ``asked``, shape (k,), or (k + 1,) if the run stopped
+        What the controller computed from each sample taken, before the delay and the clipping
+        (including the sample that began the interval during which the run stopped).
+    ``stopped``
+        "fell" or "diverged" if the run stopped early, else None.
+    """
+
+    x: NDArray[np.float64]
+    u: NDArray[np.float64]
+    asked: NDArray[np.float64]
+    stopped: str | None
+
+
+def _at(x) -> str:
+    return "x = (" + ", ".join(f"{value:.4g}" for value in x) + ")"
+
+
+def _force(value, t: float, x) -> float:
+    """A controller's answer as one finite float, or a ValueError that says what came back."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"the controller returned {type(value).__name__} at t = {t:.4g} s, {_at(x)}; "
+            "expected the force as a number"
+        ) from None
+    if array.size != 1:
+        raise ValueError(
+            f"the controller returned an array of shape {array.shape} at t = {t:.4g} s, "
+            f"{_at(x)}; expected the force as one number"
+        )
+    force = array.item()
+    if not math.isfinite(force):
+        raise ValueError(
+            f"the controller returned {force} at t = {t:.4g} s, {_at(x)}; expected a finite force"
+        )
+    return force
+
+
+def held_interval(c: tuple, x: tuple, u: float, h: float, steps: int, stops: Stops):
+    """`steps` Runge–Kutta steps of h of (11) with the force u held, from x (plain floats).
+
+    Returns ``(state, None)``, or ``(state, condition)`` as soon as a step reaches a `stops`
+    condition ("fell" or "diverged").
+    """
+    rates = kernel.rates
+    r, v, phi, w = x
+    state = x
+    for _ in range(steps):
+        _, a1, _, b1 = rates(c, v, phi, w, u)
+        v2, phi2, w2 = v + 0.5 * h * a1, phi + 0.5 * h * w, w + 0.5 * h * b1
+        _, a2, _, b2 = rates(c, v2, phi2, w2, u)
+        v3, phi3, w3 = v + 0.5 * h * a2, phi + 0.5 * h * w2, w + 0.5 * h * b2
+        _, a3, _, b3 = rates(c, v3, phi3, w3, u)
+        v4, phi4, w4 = v + h * a3, phi + h * w3, w + h * b3
+        _, a4, _, b4 = rates(c, v4, phi4, w4, u)
+        r += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+        phi += (h / 6.0) * (w + 2.0 * (w2 + w3) + w4)
+        v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        w += (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4)
+        state = (r, v, phi, w)
+        condition = stops.reached(state)
+        if condition is not None:
+            return state, condition
+    return state, None
+
+
+def held_run(
+    p: Params,
+    controller: Callable[[tuple[float, float, float, float]], float],
+    x0,
+    sample_time: float,
+    n: int,
+    *,
+    u_max: float | None = None,
+    delay: int = 0,
+    stops: Stops | None = None,
+) -> HeldRun:
+    """Run ``controller(x) -> u`` as a digital controller for `n` sample periods.
+
+    Parameters
+    ----------
+    p : Params
+        Validated parameters.
+    controller : callable
+        Called with each sample as a tuple of four floats (r, v, φ, ω); returns the force [N] as
+        a number (or an array holding one).
+    x0 : array_like, shape (4,)
+    sample_time : float
+        T [s], > 0.
+    n : int
+        The number of sample periods.
+    u_max : float, optional
+        Clip the force to ``|u|`` ≤ u_max [N].
+    delay : int, default 0
+        Apply each force this many samples late (a force from before the first sample is 0).
+    stops : Stops, optional
+        When the run ends early; default ``Stops()``, a fall or divergence.
+
+    Returns
+    -------
+    HeldRun
+
+    Raises
+    ------
+    ControllerError
+        If the controller raises; it says at which sample and state.
+    ValueError
+        If the controller returns anything but one finite number.
+    """
+    stops = Stops() if stops is None else stops
+    c = coefficients(p)
+    steps = max(1, math.ceil(sample_time / MAX_STEP - 1e-9))
+    h = sample_time / steps
+    x = tuple(float(value) for value in np.asarray(x0, dtype=float).reshape(4))
+    samples, forces, asked = [x], [], []
+    pending = [0.0] * delay
+    stopped = None
+    for k in range(int(n)):
+        try:
+            value = controller(x)
+        except Exception as error:
+            raise ControllerError(
+                f"{type(error).__name__} at t = {k * sample_time:.4g} s, {_at(x)}: {error}",
+                k * sample_time,
+            ) from error
+        force = _force(value, k * sample_time, x)
+        asked.append(force)
+        pending.append(force)
+        u = pending.pop(0)
+        if u_max is not None:
+            u = min(max(u, -u_max), u_max)
+        x, stopped = held_interval(c, x, u, h, steps, stops)
+        if stopped is not None:
+            break
+        samples.append(x)
+        forces.append(u)
+    return HeldRun(np.array(samples).T, np.array(forces), np.array(asked), stopped)
+
+
+def forces_asked(
+    controller: Callable[[NDArray[np.float64]], float],
+    p: Params,
+    x0,
+    sample_time: float,
+    n: int,
+    u_max: float | None,
+    fall: bool,
+) -> NDArray[np.float64]:
+    """:attr:`HeldRun.asked` of ``controller(x) -> u`` (x an array of shape (4,)) run by
+    :func:`held_run` with the force clipped at u_max, stopped by ``Stops(fall=fall)``.
+
+    The sandboxed grader runs a student's controller this way in the confined child, where it
+    lives, and gets back only the forces: it replays the run from them in its own process and
+    asks the controller again at samples it picks (:mod:`pendlab.grading.ex08_swing_up`).
+    """
+    run = held_run(
+        p,
+        lambda x: controller(np.array(x)),
+        x0,
+        float(sample_time),
+        int(n),
+        u_max=None if u_max is None else float(u_max),
+        stops=Stops(fall=bool(fall)),
+    )
+    return run.asked
