@@ -13,6 +13,7 @@ import block_diagrams
 import control
 import numpy as np
 import pytest
+import swing_up_answers
 from scipy.integrate import solve_ivp
 
 import pendlab
@@ -236,14 +237,17 @@ CORRECT = {
 
 def notebook(**answers):
     """The correct answers in one namespace, as a notebook holds them, with `answers` in place of
-    some; exercise 7's bisection is defined in it, so it calls what the namespace holds."""
+    some; exercise 7's bisection and exercise 8's functions are defined in it, so they call what
+    the namespace holds."""
     namespace = dict(CORRECT)
     exec(LARGEST_SAMPLE_PERIOD, namespace)
+    exec(swing_up_answers.SWING_UP, namespace)
     namespace.update(answers)
     return namespace
 
 
 CORRECT["largest_sample_period"] = notebook()["largest_sample_period"]
+CORRECT.update({name: notebook()[name] for name in swing_up_answers.GRADED})
 
 
 def run(assignment, grade_id, hidden, **overrides):

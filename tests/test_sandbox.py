@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pendlab import Params
+from pendlab import PRESETS, Params
 from pendlab.grading import sandbox
 from pendlab.grading.sandbox import (
     ProtocolError,
@@ -275,6 +275,50 @@ def test_calls_return_plain_data_and_errors_keep_their_names():
             ns["undefined"]
         with pytest.raises(TypeError, match="plain data"):
             ns["gain"](object(), [])
+
+
+def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    cells = [
+        "import numpy as np\n"
+        "SEEN = []\n"
+        "def make(gain, u_max):\n"
+        "    def controller(x):\n"
+        "        SEEN.append(1)\n"
+        "        return -gain * x[2]\n"
+        "    return controller\n"
+        "def simulating(p, u_max):\n"
+        "    import pendlab\n"
+        "    return lambda x: pendlab.simulate('A', x, 1.0).t[-1]\n"
+        "def count():\n    return len(SEEN)\n"
+    ]
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
+        ns = box.namespace()
+        rules = {"assignment": "08-swing-up", "bind": [], "withhold": "not here"}
+        controller = ns.call_bound("make", [2.0, 20.0], **rules, returns_function=True)
+        assert callable(controller)
+        assert "returned by" in repr(controller)
+        assert controller(np.array([0.0, 0.0, 0.5, 0.0])) == -1.0
+        assert ns["count"]() == 1
+        # the rules of the call that returned it hold for its calls: the simulation is withheld
+        simulating = ns.call_bound("simulating", [1.0, 20.0], **rules, returns_function=True)
+        with pytest.raises(StudentError, match="not here"):
+            simulating(np.zeros(4))
+        # run as a digital controller in the child: only its forces come back
+        forces = controller.forces_asked(PRESETS["A"], [0.0, 0.0, 0.1, 0.0], 0.01, 50, 20.0)
+        assert forces.shape == (50,)
+        assert forces[0] == pytest.approx(-0.2)
+        assert ns["count"]() == 51
+        # without returns_function a returned function is not plain data
+        with pytest.raises(StudentError, match="numbers or numpy arrays"):
+            ns.call_bound("make", [2.0, 20.0], **rules)
+        with pytest.raises(TypeError, match="returned"):
+            ns["make"].forces_asked(PRESETS["A"], [0.0] * 4, 0.01, 5, 20.0)
+        box.restart()
+        with pytest.raises(StudentError, match="restarted since"):
+            controller(np.zeros(4))
 
 
 def test_a_students_class_named_params_does_not_come_back_as_params():

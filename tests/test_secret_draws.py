@@ -8,6 +8,7 @@ any check that draws, two students get different cases, and a regrade gives the 
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import re
@@ -163,9 +164,14 @@ def replay_notebook(assignment: str):
         if not callable(function):
             continue
 
-        def recorder(*args, _name=name, _function=function):
+        def recorder(*args, _name=name, _function=function, _outer=()):
             value = _function(*args)
-            table.setdefault(_name, {})[json.dumps(encode(list(args)))] = encode(value)
+            if callable(value):  # exercise 8's controller: its calls are recorded in turn
+                return functools.partial(
+                    recorder, _name=f"{_name}.returned", _function=value, _outer=args
+                )
+            key = json.dumps(encode([*_outer, *args]))
+            table.setdefault(_name, {})[key] = encode(value)
             return value
 
         namespace[name] = recorder
@@ -177,11 +183,22 @@ def replay_notebook(assignment: str):
         f"TABLE = json.loads({json.dumps(json.dumps(table))})",
     ]
     for name in table:
+        if name.endswith(".returned"):
+            continue
         lines += [
             f"def {name}(*args):",
             f"    answers = TABLE[{name!r}]",
             "    key = json.dumps(encode(list(args)))",
             "    return decode(answers.get(key, next(iter(answers.values()))))",
+        ]
+    for name in {name.removesuffix(".returned") for name in table if name.endswith(".returned")}:
+        lines += [
+            f"def {name}(*outer):",
+            f"    answers = TABLE[{name + '.returned'!r}]",
+            "    def replayed(*args):",
+            "        key = json.dumps(encode([*outer, *args]))",
+            "        return decode(answers.get(key, next(iter(answers.values()))))",
+            "    return replayed",
         ]
     for cell in nb.cells:
         if _meta(cell).get("solution") and cell.cell_type == "code":

@@ -16,6 +16,7 @@ on object identity or on anything else in the student's namespace.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import os
 from collections.abc import Callable, Mapping, MutableMapping
@@ -41,6 +42,7 @@ ASSIGNMENTS: dict[str, str] = {
     "05-observer": "pendlab.grading.ex05_observer",
     "06-output-feedback": "pendlab.grading.ex06_output_feedback",
     "07-sampled-control": "pendlab.grading.ex07_sampled_control",
+    "08-swing-up": "pendlab.grading.ex08_swing_up",
 }
 
 
@@ -60,7 +62,7 @@ class Answers:
         self._names = names
         self.assignment = assignment
 
-    def call(self, name: str, *args: Any) -> Any:
+    def call(self, name: str, *args: Any, returns_function: bool = False) -> Any:
         """Call the student's function `name` as the check of that one function must.
 
         The grader's versions of the assignment's other graded functions are bound in the
@@ -68,6 +70,10 @@ class Answers:
         where `name` builds a loop pendlab's simulation functions are withheld
         (:mod:`pendlab.grading.reference`). In the sandboxed grader the namespace does both in
         the confined child; in the student's kernel they happen here.
+
+        With `returns_function`, a function that `name` returns (exercise 8's controller) is
+        returned so that each of its calls runs under the same rules; in the sandboxed grader it
+        stays in the child and is called there.
         """
         from . import reference  # the references import the model; base stays light
 
@@ -81,12 +87,28 @@ class Answers:
         message = reference.loop_message(self.assignment, name)
         remote = getattr(self._namespace, "call_bound", None)
         if remote is not None:
+            if returns_function:
+                return remote(
+                    name,
+                    args,
+                    assignment=self.assignment,
+                    bind=others,
+                    withhold=message,
+                    returns_function=True,
+                )
             return remote(name, args, assignment=self.assignment, bind=others, withhold=message)
         from ..simulation import withheld
 
         bindable = self._namespace if isinstance(self._namespace, MutableMapping) else {}
-        with reference.bound(bindable, self.assignment, others), withheld(message):
-            return function(*args)
+
+        def under_the_rules(function: Callable[..., Any], *args: Any) -> Any:
+            with reference.bound(bindable, self.assignment, others), withheld(message):
+                return function(*args)
+
+        value = under_the_rules(function, *args)
+        if returns_function and callable(value):
+            return functools.partial(under_the_rules, value)
+        return value
 
     def __getitem__(self, name: str) -> Any:
         if name not in self._names:

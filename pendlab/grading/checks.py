@@ -96,7 +96,9 @@ def _short(text: object) -> str:
     return text if len(text) <= _MAX_MESSAGE else text[: _MAX_MESSAGE - 1] + "…"
 
 
-def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
+def call(
+    answers: Answers, name: str, *args: Any, context: str = "", returns_function: bool = False
+) -> Any:
     """Call the student's function `name` with `args`; any failure becomes a CheckFailed.
 
     Parameters
@@ -109,6 +111,9 @@ def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
         Plain arguments.
     context : str, optional
         What the call was for (e.g. ``"for preset B"``), appended to messages.
+    returns_function : bool, default False
+        The function returns a function (exercise 8's controller), to be called under the
+        check's rules (:meth:`~pendlab.grading.base.Answers.call`).
     """
     function = answers[name]
     where = f" {context}" if context else ""
@@ -118,7 +123,7 @@ def call(answers: Answers, name: str, *args: Any, context: str = "") -> Any:
             f"{type(function).__name__}"
         )
     try:
-        return answers.call(name, *args)
+        return answers.call(name, *args, returns_function=returns_function)
     except CheckFailed:
         raise
     except NotImplementedError:

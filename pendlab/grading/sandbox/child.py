@@ -24,6 +24,8 @@ __all__ = ["main"]
 
 #: At most this many characters of rich output (images, HTML) per cell reach the grader.
 _MAX_RICH = 4 * 1024 * 1024
+#: At most this many functions returned by the student's functions are kept for calls.
+MAX_RETURNED = 64
 #: The MIME types a cell's outputs keep; each value must be a string.
 _MIME_TYPES = (
     "text/plain",
@@ -185,6 +187,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
     # From here on the student's code may replace anything of the shell's; the loop below keeps
     # its own references to what it needs.
     run_cell = shell.run_cell
+    returned: dict[int, Any] = {}  # the functions the student's functions returned, by handle
 
     def send(message: dict) -> None:
         channel_out.write(dumps(message))
@@ -231,7 +234,11 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
         from pendlab.grading import reference
         from pendlab.simulation import withheld
 
-        function = namespace.get(request.get("name"))
+        handle = request.get("handle")
+        if handle is None:
+            function = namespace.get(request.get("name"))
+        else:
+            function = returned.get(handle) if isinstance(handle, int) else None
         args = decode(request.get("args"))
         kwargs = decode(request.get("kwargs"))
         rules = decode(request.get("rules")) or {}
@@ -249,9 +256,25 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
                     reference.bound(namespace, str(rules.get("assignment", "")), bind),
                     withheld(message if isinstance(message, str) else None),
                 ):
-                    value = function(*args, **kwargs)
+                    if request.get("loop"):
+                        from pendlab.simulation.held import forces_asked
+
+                        value = forces_asked(function, *args, **kwargs)
+                    else:
+                        value = function(*args, **kwargs)
             except BaseException as exc:
                 return {"error": {"ename": type(exc).__name__, "evalue": str(exc)[:2000]}}
+        if rules.get("returns") == "function" and callable(value):
+            # Kept here and called by handle: a function cannot cross to the parent.
+            if len(returned) >= MAX_RETURNED:
+                return {
+                    "error": {
+                        "ename": "RuntimeError",
+                        "evalue": f"more than {MAX_RETURNED} functions were returned in one check",
+                    }
+                }
+            returned[len(returned)] = value
+            return {"handle": len(returned) - 1}
         try:
             return {"value": encode(value)}
         except TypeError as error:

@@ -33,17 +33,55 @@ __all__ = ["Sandbox", "StudentFunction"]
 
 
 class StudentFunction:
-    """A stand-in for a function of the submission: calling it calls the function in the child."""
+    """A stand-in for a function of the submission: calling it calls the function in the child.
 
-    def __init__(self, sandbox: Sandbox, name: str):
+    A function that a student's function returned (a controller, say) stays in the child; its
+    stand-in carries the child's handle for it and the rules of the call that returned it, which
+    hold again for each of its calls.
+    """
+
+    def __init__(
+        self,
+        sandbox: Sandbox,
+        name: str,
+        *,
+        handle: tuple[int, int] | None = None,
+        rules: dict | None = None,
+    ):
         self._sandbox = sandbox
+        self._handle = handle
+        self._rules = rules
         self.__name__ = name
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self._sandbox.call(self.__name__, *args, **kwargs)
+        if self._handle is None:
+            return self._sandbox.call(self.__name__, *args, **kwargs)
+        return self._sandbox.call(
+            self.__name__, *args, _rules=self._rules, _handle=self._handle, **kwargs
+        )
+
+    def forces_asked(self, p, x0, sample_time: float, n: int, u_max, fall: bool = False):
+        """Run the returned function in the child as a digital controller: the forces it asked
+        for (:func:`pendlab.simulation.held.forces_asked`), under the rules of its call."""
+        if self._handle is None:
+            raise TypeError("only a function that a student's function returned runs as a loop")
+        return self._sandbox.call(
+            self.__name__,
+            p,
+            list(map(float, x0)),
+            float(sample_time),
+            int(n),
+            u_max,
+            bool(fall),
+            _rules=self._rules,
+            _handle=self._handle,
+            _loop=True,
+        )
 
     def __repr__(self) -> str:
-        return f"<student function {self.__name__}>"
+        if self._handle is None:
+            return f"<student function {self.__name__}>"
+        return f"<function returned by student function {self.__name__}>"
 
 
 class _Namespace(Mapping[str, Any]):
@@ -72,12 +110,18 @@ class _Namespace(Mapping[str, Any]):
         assignment: str,
         bind: Sequence[str],
         withhold: str | None,
+        returns_function: bool = False,
     ) -> Any:
         """Call ``name`` in the child with the grader's versions of `bind` in its namespace
-        and, if `withhold` is given, pendlab's simulation withheld with that message."""
-        return self._sandbox.call(
-            name, *args, _rules={"assignment": assignment, "bind": list(bind), "withhold": withhold}
-        )
+        and, if `withhold` is given, pendlab's simulation withheld with that message.
+
+        With `returns_function`, a function it returns comes back as a :class:`StudentFunction`
+        whose calls run in the child under the same rules.
+        """
+        rules = {"assignment": assignment, "bind": list(bind), "withhold": withhold}
+        if returns_function:
+            rules["returns"] = "function"
+        return self._sandbox.call(name, *args, _rules=rules)
 
 
 class Sandbox:
@@ -139,6 +183,7 @@ class Sandbox:
         self._child: ChildProcess | None = None
         self._check_deadline = math.inf
         self._dead: str | None = None
+        self._generation = 0  # counts the children: a returned function lives in one of them
         self.spares = spares
         self.refill = refill
         self.restarts = 0
@@ -231,12 +276,22 @@ class Sandbox:
             return _Unsupported(str(reply.get("type", "object")))
         raise student_error("ProtocolError")("the child sent a malformed reply")
 
-    def call(self, name: str, *args: Any, _rules: dict | None = None, **kwargs: Any) -> Any:
+    def call(
+        self,
+        name: str,
+        *args: Any,
+        _rules: dict | None = None,
+        _handle: tuple[int, int] | None = None,
+        _loop: bool = False,
+        **kwargs: Any,
+    ) -> Any:
         """Call the submission's function ``name`` in the child; return its decoded result.
 
         ``_rules`` (from the namespace's ``call_bound``) names the assignment, the graded
         functions to replace by the grader's versions and the message that withholds pendlab's
-        simulation for the call.
+        simulation for the call, and whether a function it returns is kept in the child.
+        ``_handle`` (the child's handle and which child) calls such a kept function instead,
+        and ``_loop`` runs it as a digital controller there.
         """
         try:
             payload = {
@@ -248,10 +303,25 @@ class Sandbox:
             }
         except TypeError as error:
             raise TypeError(f"only plain data can be passed to student code: {error}") from None
+        if _handle is not None:
+            handle, generation = _handle
+            if generation != self._generation:
+                raise student_error("CrashError")(
+                    f"not called: the function `{name}` returned lived in a grader's process "
+                    "that has been restarted since"
+                )
+            payload["handle"] = handle
+            if _loop:
+                payload["loop"] = True
         reply = self._call_request(payload, name)
         if reply.get("error") is not None:
             error = clean_error(reply["error"]) or {}
             raise student_error(error.get("ename", "Error"))(error.get("evalue", ""))
+        handle = reply.get("handle")
+        if handle is not None and (_rules or {}).get("returns") == "function":
+            if not isinstance(handle, int) or isinstance(handle, bool):
+                raise student_error("ProtocolError")("the child sent a malformed handle")
+            return StudentFunction(self, name, handle=(handle, self._generation), rules=_rules)
         try:
             return decode(reply.get("value"))
         except ProtocolError as error:
@@ -286,6 +356,7 @@ class Sandbox:
 
     def _spawn(self) -> None:
         self._dead = None
+        self._generation += 1
         spare = self.spares.take(self.limits, self.confine) if self.spares is not None else None
         self._child = spare or ChildProcess.launch(self.limits, self.confine)
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
