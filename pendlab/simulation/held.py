@@ -5,7 +5,7 @@ held over [t_k, t_(k+1)) (a zero-order hold, optionally clipped to ``|u|`` ≤ u
 whole samples late) while classical Runge–Kutta moves the plant (11), through
 :func:`pendlab.kernel.rates` in plain floats, in steps of at most :data:`MAX_STEP`. A fixed step
 costs four evaluations of (11) per step and no solver restart per sample: the grader's loops of
-exercises 7 and 8 and :func:`pendlab.swing_up.run_digital` run here.
+exercises 7 and 8 and ``pendlab.swing_up.run_digital`` run here.
 """
 
 from __future__ import annotations
@@ -26,9 +26,9 @@ from .reference import Stops
 __all__ = ["MAX_STEP", "HeldRun", "held_run"]
 
 #: The longest Runge–Kutta step [s]; a sample period is cut into equal steps no longer than it.
-#: With the force held, classical Runge–Kutta is accurate to about 1e-6 at it, a thousandth of
-#: what exercise 7's checks tolerate (tests/test_checks.py compares it with DOP853 at
-#: rtol = 1e-12).
+#: With the force held, classical Runge–Kutta is accurate to 1e-6 … 1e-5 per sample period at
+#: it, a hundredth of what exercise 7's checks tolerate (tests/test_checks.py and
+#: tests/test_held.py compare it with DOP853 at rtol = 1e-12).
 MAX_STEP = 0.01
 
 
@@ -37,7 +37,8 @@ class HeldRun:
     """The samples of a :func:`held_run`. Its fields:
 
     ``x``, shape (4, k + 1)
-        The samples x_0 … x_k; k = n unless a :class:`~pendlab.simulation.Stops` condition was
+        The samples x_0 … x_k; k = n unless a :class:`~pendlab.simulation.reference.Stops`
+        condition was
         reached during interval k, whose end is then not a sample.
     ``u``, shape (k,)
         The force applied over each completed interval (clipped, delayed).
@@ -60,6 +61,10 @@ def _at(x) -> str:
 
 def _force(value, t: float, x) -> float:
     """A controller's answer as one finite float, or a ValueError that says what came back."""
+    if value is None:
+        raise ValueError(
+            f"the controller returned None at t = {t:.4g} s, {_at(x)} — did it forget a `return`?"
+        )
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -146,7 +151,7 @@ def held_run(
 
     Raises
     ------
-    ControllerError
+    ~pendlab.simulation.laws.ControllerError
         If the controller raises; it says at which sample and state.
     ValueError
         If the controller returns anything but one finite number.
@@ -190,12 +195,12 @@ def forces_asked(
     u_max: float | None,
     fall: bool,
 ) -> NDArray[np.float64]:
-    """:attr:`HeldRun.asked` of ``controller(x) -> u`` (x an array of shape (4,)) run by
+    """``HeldRun.asked`` of ``controller(x) -> u`` (x an array of shape (4,)) run by
     :func:`held_run` with the force clipped at u_max, stopped by ``Stops(fall=fall)``.
 
     The sandboxed grader runs a student's controller this way in the confined child, where it
     lives, and gets back only the forces: it replays the run from them in its own process and
-    asks the controller again at samples it picks (:mod:`pendlab.grading.ex08_swing_up`).
+    asks the controller again at samples it picks (``pendlab.grading.ex08_swing_up``).
     """
     run = held_run(
         p,
