@@ -3,7 +3,9 @@
 1. One student's notebooks (every assignment that exists) autograded with the course's
    pipeline — answer cells in the sandbox, every check with its hidden cases — against plain
    nbgrader 0.9 on the same notebooks whose test cells are trivial (``assert True``), i.e.
-   nbgrader's own cost of running the notebook in a kernel. Goal: ratio ≤ 1.5.
+   nbgrader's own cost of running the notebook in a kernel, notebook by notebook. Goals: ratio
+   ≤ 1.5 in all; one exercise-8 submission (whose controller the grader runs for 5 × 20 s at
+   100 Hz) in at most 10 s.
 2. A class graded by ``pendlab.grading.batch`` with one worker and with one per core, from the
    same submissions. Goal on 2 cores: ≥ 1.6× faster, with the same scores.
 
@@ -26,6 +28,8 @@ import nbformat
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
+#: Exercise 8 has its own goal: one submission graded in at most 10 s on 2 cores.
+SWING_UP = "08-swing-up"
 _MARKERS = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION[^\n]*\n?", re.M)
 
 PLAIN_CONFIG = """
@@ -117,21 +121,29 @@ def one_student(tmp: Path, repeat: int) -> None:
         for assignment in assignments():
             # Both graders get the very same notebook: the one filled in from our release.
             submit(course, "student", assignment, honest(ours, assignment))
-    times = {"ours": [], "plain": []}
+    times = {label: {a: [] for a in assignments()} for label in ("ours", "plain")}
     for _ in range(repeat):
-        for label, course in (("plain", plain), ("ours", ours)):
-            total = 0.0
-            for assignment in assignments():
-                total += nbgrader(
-                    course, "autograde", assignment, "--student", "student", "--force"
+        for assignment in assignments():  # the two graders alternate, notebook by notebook
+            for label, course in (("plain", plain), ("ours", ours)):
+                times[label][assignment].append(
+                    nbgrader(course, "autograde", assignment, "--student", "student", "--force")
                 )
-            times[label].append(total)
-    best = {label: min(values) for label, values in times.items()}
+    best = {label: {a: min(v) for a, v in by.items()} for label, by in times.items()}
+    total = {label: sum(by.values()) for label, by in best.items()}
     n = len(assignments())
-    print(f"one student, {n} notebooks ({', '.join(assignments())}), best of {repeat}:")
-    print(f"  plain nbgrader, trivial tests : {best['plain']:6.1f} s")
-    print(f"  sandboxed pipeline, all checks: {best['ours']:6.1f} s")
-    print(f"  ratio ours / plain            : {best['ours'] / best['plain']:6.2f}  (goal ≤ 1.5)")
+    print(f"one student, {n} notebooks, best of {repeat} (seconds of `nbgrader autograde`):")
+    print(f"  {'assignment':26s} {'plain':>6s} {'ours':>6s} {'ratio':>6s}")
+    for assignment in assignments():
+        plain_s, ours_s = best["plain"][assignment], best["ours"][assignment]
+        print(f"  {assignment:26s} {plain_s:6.1f} {ours_s:6.1f} {ours_s / plain_s:6.2f}")
+    print(
+        f"  {'all':26s} {total['plain']:6.1f} {total['ours']:6.1f} "
+        f"{total['ours'] / total['plain']:6.2f}  (goal ≤ 1.5)"
+    )
+    if SWING_UP in best["ours"]:
+        print(
+            f"  one exercise-8 submission, sandboxed: {best['ours'][SWING_UP]:.1f} s (goal ≤ 10 s)"
+        )
 
 
 def class_batch(tmp: Path, students: int) -> None:

@@ -26,6 +26,7 @@ parts:
           - file: exercises/05-observer
           - file: exercises/06-output-feedback
           - file: exercises/07-sampled-control
+          - file: exercises/08-swing-up
       - file: instructors
   - caption: Appendices
     chapters:

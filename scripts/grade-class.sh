@@ -12,7 +12,7 @@
 set -euo pipefail
 
 ALL=(01-nonlinear-model 02-state-feedback 03-feedback-on-nonlinear 04-saturation 05-observer
-    06-output-feedback 07-sampled-control)
+    06-output-feedback 07-sampled-control 08-swing-up)
 # The one autograding step (it takes an assignment id or a glob); the rest stays as it is.
 AUTOGRADE=(nbgrader autograde --force)
 

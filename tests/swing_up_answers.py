@@ -80,20 +80,20 @@ GRADED = (
     "swing_up_controller",
 )
 
-#: The issue's typical mistakes (and a few more): (the edit of SWING_UP, the check that must fail,
-#: a pattern its message must match).
+#: Exercise 8's typical mistakes, by the name of a student who makes it: (the edit of SWING_UP,
+#: the check that must fail, a pattern its message must match).
 MISTAKES = {
-    "the pumping sign reversed (energy drained)": (
+    "pumping-reversed": (  # the pumping sign reversed: energy drained
         ("return 0.5 * p.g * min", "return -0.5 * p.g * min"),
         "pumping_acceleration",
         "pumping sign is reversed",
     ),
-    "the switch never happens (φ not wrapped, the rod spins)": (
+    "switch-never-happens": (  # φ not wrapped: the rod spins
         ("    x[2] = wrap(x[2])\n    return bool", "    return bool"),
         "in_balancing_region",
         r"wrap φ to \(−π, π\]",
     ),
-    "switching too far from upright (the rod falls)": (
+    "switching-too-far": (  # the rod falls
         (
             "return bool(abs(x[2]) < 0.5 and abs((np.asarray(K) @ x).item()) < u_max)",
             "return bool(abs(wrap(x[2])) < 1.2)",
@@ -101,7 +101,7 @@ MISTAKES = {
         "in_balancing_region",
         "switching that far from upright, the rod falls",
     ),
-    "the cart running off (no centering)": (
+    "cart-runs-off": (  # no centering terms
         (
             "a = pumping_acceleration(x, p) - w_c**2 * x[0] - 2.0 * w_c * x[1]",
             "a = pumping_acceleration(x, p)",
@@ -109,7 +109,7 @@ MISTAKES = {
         "swing_up_force",
         "nothing brings the cart back",
     ),
-    "the controller never switches": (
+    "controller-never-switches": (
         ("        if in_balancing_region(x, K, u_max):", "        if False:"),
         "swing_up_controller",
         "switch to the balancing gain",

@@ -20,6 +20,7 @@ import block_diagrams
 import control
 import numpy as np
 import pytest
+import swing_up_answers
 from nbformat import write
 from nbgrader_helpers import (
     EXERCISES,
@@ -297,6 +298,25 @@ def _sampled_loop(*, late=False, held=True) -> str:
 MISTAKES = _mistakes()
 #: The student whose submission arrives in an LMS zip rather than in a folder.
 ZIP_STUDENT, ZIP_ASSIGNMENT = "zoe", "02-state-feedback"
+
+
+def _swing_up_mistakes() -> dict[str, tuple[str, dict[str, str], set[str]]]:
+    """Exercise 8's typical mistakes (``swing_up_answers.MISTAKES``), each made in the one
+    answer cell of the solution that holds the edited line."""
+    answers = {
+        cell.metadata["nbgrader"]["grade_id"]: SOLUTION_REGION.sub("", cell.source)
+        for cell in read(notebook_path(SOLUTIONS, SWING_UP)).cells
+        if cell.metadata.get("nbgrader", {}).get("solution") and cell.cell_type == "code"
+    }
+    mistakes = {}
+    for student, ((old, new), grade_id, _) in swing_up_answers.MISTAKES.items():
+        (cell,) = [name for name, source in answers.items() if source.count(old) == 1]
+        mistakes[student] = (SWING_UP, {cell: answers[cell].replace(old, new)}, {grade_id})
+    return mistakes
+
+
+SWING_UP = "08-swing-up"
+MISTAKES.update(_swing_up_mistakes())
 
 
 def submission(assignment: str, *, filled: bool, replace: dict[str, str] | None = None):

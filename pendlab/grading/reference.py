@@ -460,7 +460,7 @@ LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
 }
 
 #: What the withheld functions say where an exercise asks for more than a loop.
-_OWN_DESIGN = {
+OWN_DESIGN = {
     "08-swing-up": (
         "exercise 8 asks you to write the swing-up yourself; pendlab.swing_up is the "
         "chapter's reference design, which the grader compares yours with"
@@ -473,8 +473,8 @@ def loop_message(assignment: str, name: str) -> str | None:
     if they stay available."""
     if name not in LOOP_FUNCTIONS.get(assignment, ()):
         return None
-    if assignment in _OWN_DESIGN:
-        return _OWN_DESIGN[assignment]
+    if assignment in OWN_DESIGN:
+        return OWN_DESIGN[assignment]
     return (
         f"exercise {int(assignment[:2])} asks you to build this loop yourself, with "
         "python-control (control.nlsys blocks joined by control.interconnect, run by "

@@ -23,7 +23,7 @@ from ..params import Params
 from .laws import ControllerError
 from .reference import Stops
 
-__all__ = ["MAX_STEP", "HeldRun", "held_run"]
+__all__ = ["MAX_STEP", "HeldRun", "forces_asked", "held_run"]
 
 #: The longest Runge–Kutta step [s]; a sample period is cut into equal steps no longer than it.
 #: With the force held, classical Runge–Kutta is accurate to 1e-6 … 1e-5 per sample period at
@@ -85,7 +85,7 @@ def _force(value, t: float, x) -> float:
     return force
 
 
-def held_interval(c: tuple, x: tuple, u: float, h: float, steps: int, stops: Stops):
+def _held_interval(c: tuple, x: tuple, u: float, h: float, steps: int, stops: Stops):
     """`steps` Runge–Kutta steps of h of (11) with the force u held, from x (plain floats).
 
     Returns ``(state, None)``, or ``(state, condition)`` as soon as a step reaches a `stops`
@@ -178,7 +178,7 @@ def held_run(
         u = pending.pop(0)
         if u_max is not None:
             u = min(max(u, -u_max), u_max)
-        x, stopped = held_interval(c, x, u, h, steps, stops)
+        x, stopped = _held_interval(c, x, u, h, steps, stops)
         if stopped is not None:
             break
         samples.append(x)
