@@ -9,7 +9,8 @@
 2. A class graded by ``pendlab.grading.batch`` with one worker and with one per core, from the
    same submissions. Goal on 2 cores: ≥ 1.6× faster, with the same scores.
 
-Run: ``python bench/bench_grading.py [--students N] [--repeat R]`` (``make bench`` runs it).
+Run: ``python bench/bench_grading.py [--students N] [--repeat R] [--assignments ID ...]
+[--no-class]`` (``make bench`` runs it all).
 """
 
 from __future__ import annotations
@@ -59,8 +60,13 @@ def nbgrader(course: Path, *args: str) -> float:
     return time.perf_counter() - started
 
 
+#: The assignments measured (``--assignments``); all of them by default.
+ONLY: list[str] = []
+
+
 def assignments() -> list[str]:
-    return sorted(p.name for p in (ROOT / "solutions").iterdir() if p.is_dir())
+    every = sorted(p.name for p in (ROOT / "solutions").iterdir() if p.is_dir())
+    return [a for a in every if a in ONLY] if ONLY else every
 
 
 def make_course(where: Path, *, plain: bool) -> Path:
@@ -180,10 +186,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--students", type=int, default=6)
     parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
+    parser.add_argument("--no-class", action="store_true", help="skip the class batch")
     args = parser.parse_args()
+    ONLY.extend(args.assignments)
     with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
         one_student(Path(tmp), args.repeat)
-        class_batch(Path(tmp), args.students)
+        if not args.no_class:
+            class_batch(Path(tmp), args.students)
 
 
 if __name__ == "__main__":

@@ -79,7 +79,7 @@ def test_forces_asked_is_the_runs_asked_force_from_an_array_state():
     ("controller", "error", "match"),
     [
         (lambda x: 1 / 0, ControllerError, r"ZeroDivisionError at t = 0 s, x = \(0, 0, 0.1, 0\)"),
-        (lambda x: "push", ValueError, "str"),
+        (lambda x: "push", ValueError, "the str"),
         (lambda x: [1.0, 2.0], ValueError, r"shape \(2,\)"),
         (lambda x: float("nan"), ValueError, "finite"),
         (lambda x: None, ValueError, "forget a `return`"),

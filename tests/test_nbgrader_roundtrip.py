@@ -33,6 +33,7 @@ from nbgrader_helpers import (
     notebook_path,
     read,
 )
+from test_secret_draws import with_habits
 
 import pendlab
 from pendlab.grading import ASSIGNMENTS
@@ -356,6 +357,8 @@ def course(tmp_path_factory):
     for student, by_assignment in students.items():
         for assignment, filled in by_assignment.items():
             nb = submission(assignment, filled=bool(filled))
+            if filled:  # written in students' habits: magics, displays, a plot, `!` and await
+                nb = with_habits(nb)
             path = incoming / student / assignment / f"{assignment}.ipynb"
             path.parent.mkdir(parents=True)
             write(nb, path)

@@ -1,9 +1,10 @@
 """Grading no one can replay: the hidden cases come from the course secret, per student.
 
 The grader's pipeline (:class:`pendlab.grading.autograde.SandboxedGrade`) grades notebooks here
-in this process, as ``nbgrader autograde`` calls it: a correct notebook written in students'
-habits gets full marks, a notebook that replays the answers to the public draws gets nothing for
-any check that draws, two students get different cases, and a regrade gives the same scores.
+in this process, as ``nbgrader autograde`` calls it: a notebook that replays the answers to the
+public draws gets nothing for any check that draws, two students get different cases, and a
+regrade gives the same scores. (That a correct notebook in students' habits gets full marks is
+the round trip's perfect student, graded by real nbgrader.)
 """
 
 from __future__ import annotations
@@ -53,13 +54,19 @@ def solution_notebook(assignment: str, *, habits: bool = False):
     for cell in nb.cells:
         if _meta(cell).get("solution"):
             cell.source = _MARKERS.sub("", cell.source)
-    if habits:
-        first_answer = next(i for i, c in enumerate(nb.cells) if _meta(c).get("solution"))
-        for offset, source in enumerate(HABITS):
-            nb.cells.insert(first_answer + offset, nbformat.v4.new_code_cell(source))
-        for cell in nb.cells:
-            if _meta(cell).get("solution") and cell.cell_type == "code":
-                cell.source = "display('working on it')\n" + cell.source
+    return with_habits(nb) if habits else nb
+
+
+def with_habits(nb):
+    """`nb` as a student in their habits fills it in: the :data:`HABITS` cells before the first
+    answer, and a ``display`` at the top of every answer cell. The round trip's perfect student
+    hands in each assignment this way (tests/test_nbgrader_roundtrip.py)."""
+    first_answer = next(i for i, c in enumerate(nb.cells) if _meta(c).get("solution"))
+    for offset, source in enumerate(HABITS):
+        nb.cells.insert(first_answer + offset, nbformat.v4.new_code_cell(source))
+    for cell in nb.cells:
+        if _meta(cell).get("solution") and cell.cell_type == "code":
+            cell.source = "display('working on it')\n" + cell.source
     return nb
 
 
@@ -229,14 +236,6 @@ def drawing_checks(assignment: str) -> set[str]:
         if used:
             drawing.add(grade_id)
     return drawing
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
-def test_a_correct_notebook_in_students_habits_gets_full_marks(course, assignment):
-    verdicts = grade(solution_notebook(assignment, habits=True), assignment, "habits", course)
-    assert verdicts
-    assert all(verdicts.values()), verdicts
 
 
 @pytest.mark.slow

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from .. import kernel
 from ..model import coefficients
 from ..params import Params
-from .laws import ControllerError
+from .laws import ControllerError, one_force
 from .reference import Stops
 
 __all__ = ["MAX_STEP", "HeldRun", "forces_asked", "held_run"]
@@ -57,32 +57,6 @@ class HeldRun:
 
 def _at(x) -> str:
     return "x = (" + ", ".join(f"{value:.4g}" for value in x) + ")"
-
-
-def _force(value, t: float, x) -> float:
-    """A controller's answer as one finite float, or a ValueError that says what came back."""
-    if value is None:
-        raise ValueError(
-            f"the controller returned None at t = {t:.4g} s, {_at(x)} — did it forget a `return`?"
-        )
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"the controller returned {type(value).__name__} at t = {t:.4g} s, {_at(x)}; "
-            "expected the force as a number"
-        ) from None
-    if array.size != 1:
-        raise ValueError(
-            f"the controller returned an array of shape {array.shape} at t = {t:.4g} s, "
-            f"{_at(x)}; expected the force as one number"
-        )
-    force = array.item()
-    if not math.isfinite(force):
-        raise ValueError(
-            f"the controller returned {force} at t = {t:.4g} s, {_at(x)}; expected a finite force"
-        )
-    return force
 
 
 def _held_interval(c: tuple, x: tuple, u: float, h: float, steps: int, stops: Stops):
@@ -172,7 +146,7 @@ def held_run(
                 f"{type(error).__name__} at t = {k * sample_time:.4g} s, {_at(x)}: {error}",
                 k * sample_time,
             ) from error
-        force = _force(value, k * sample_time, x)
+        force = one_force(value, f"at t = {k * sample_time:.4g} s, {_at(x)}")
         asked.append(force)
         pending.append(force)
         u = pending.pop(0)

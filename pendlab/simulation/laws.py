@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..feedback import as_gain
 
-__all__ = ["ControlLaw", "ControllerError", "clip"]
+__all__ = ["ControlLaw", "ControllerError", "clip", "one_force"]
 
 
 class ControllerError(RuntimeError):
@@ -23,6 +23,38 @@ class ControllerError(RuntimeError):
     def __init__(self, message: str, t: float):
         super().__init__(message)
         self.t = t
+
+
+def one_force(value, where: str, who: str = "the controller") -> float:
+    """A controller's answer as one finite float, or a :class:`ValueError` that says what
+    `who` returned `where` (e.g. ``"at t = 0.2 s"``) and what was expected.
+
+    Examples
+    --------
+    >>> one_force([1.5], "at t = 0 s")
+    1.5
+    """
+    if type(value) is float and math.isfinite(value):
+        return value
+    if value is None:
+        raise ValueError(f"{who} returned None {where} — did it forget a `return`?")
+    try:
+        if isinstance(value, str | bytes):
+            raise TypeError
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{who} must return one force (a number), got the {type(value).__name__} "
+            f"{value!r:.60} {where}"
+        ) from None
+    if array.size != 1:
+        raise ValueError(
+            f"{who} must return one force (a number), got an array of shape {array.shape} {where}"
+        )
+    force = array.item()
+    if not math.isfinite(force):
+        raise ValueError(f"{who} returned the non-finite force {force!r} {where}")
+    return force
 
 
 def clip(u, limit: float):
@@ -88,19 +120,7 @@ class ControlLaw:
         """The commanded force at time t and state (or estimate) x, one float."""
         if self.gain is not None:
             return -float(self.gain @ x)
-        u = self._function_at(t, x)
-        if type(u) is not float:
-            arr = np.asarray(u, dtype=float) if not isinstance(u, str) else np.array([np.nan, 0])
-            if arr.size != 1:
-                raise ValueError(
-                    f"controller(t, x) must return one force (a number), got {u!r} at t = {t:.6g} s"
-                )
-            u = arr.item()
-        if not math.isfinite(u):
-            raise ValueError(
-                f"controller(t, x) returned the non-finite force {u!r} at t = {t:.6g} s"
-            )
-        return u
+        return one_force(self._function_at(t, x), f"at t = {t:.6g} s", "controller(t, x)")
 
     def along(self, t: NDArray[np.float64], X: NDArray[np.float64]) -> NDArray[np.float64]:
         """The commanded forces along a recorded run: X of shape (4, T) at the times t."""
