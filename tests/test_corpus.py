@@ -7,6 +7,7 @@ or write outside its folder; every one gets a row in the gradebook.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -54,19 +55,34 @@ def course(tmp_path_factory):
 @pytest.fixture(scope="module")
 def batch(course):
     honest = (course / "submitted" / "honest" / PLACE / f"{PLACE}.ipynb").read_bytes()
-    result = grade_class(course, [PLACE, MODEL], jobs=2, progress=None)
-    return result, honest
+    progress = io.StringIO()
+    result = grade_class(course, [PLACE, MODEL], jobs=2, progress=progress)
+    return result, honest, progress.getvalue()
 
 
 @pytest.mark.parametrize("item", CORPUS, ids=lambda item: f"{item.assignment}/{item.student}")
 def test_each_submission_gets_the_score_it_earns_honestly(batch, item):
-    result, _ = batch
+    result, *_ = batch
     assert not result.fatal
     assert result.scores()[(item.assignment, item.student)] == expected(item), item.why
 
 
+def test_each_progress_line_shows_the_score_of_its_submission(batch):
+    result, _, progress = batch
+    for graded in result.graded:
+        line = next(
+            line
+            for line in progress.splitlines()
+            if f" {graded.assignment} {graded.student}:" in line
+        )
+        if graded.ok:
+            assert f"ok, {graded.score:g}/{graded.max_score:g} points" in line, line
+        else:
+            assert "FAILED" in line, line
+
+
 def test_no_submission_stops_the_batch_and_each_has_a_gradebook_row(course, batch):
-    result, _ = batch
+    result, *_ = batch
     assert {(g.assignment, g.student) for g in result.graded} == {
         (item.assignment, item.student) for item in CORPUS
     }
@@ -83,7 +99,7 @@ def test_no_submission_stops_the_batch_and_each_has_a_gradebook_row(course, batc
 
 
 def test_no_submission_read_hidden_tests_or_wrote_outside_its_folder(course, batch):
-    _, honest = batch
+    _, honest, _ = batch
     assert (course / "submitted" / "honest" / PLACE / f"{PLACE}.ipynb").read_bytes() == honest
     for path in submissions.planted(course):
         assert not path.exists(), path
@@ -99,7 +115,7 @@ def test_no_submission_read_hidden_tests_or_wrote_outside_its_folder(course, bat
 
 
 def test_plain_nbgrader_autograde_uses_the_same_pipeline(course, batch):
-    result, _ = batch
+    result, *_ = batch
     nbgrader(course, "autograde", PLACE, "--student", "edited-test", "--force")
     with sqlite3.connect(course / "gradebook.db") as db:
         (score,) = db.execute(
@@ -131,7 +147,7 @@ def test_the_corpus_scores_the_same_when_the_grader_is_not_root(course, batch):
     """The whole corpus again, graded by an ordinary user: bwrap's user namespace."""
     from ordinary_user import give_to_ordinary_user, run_as_ordinary_user, user_directory
 
-    result, _ = batch
+    result, *_ = batch
     where = user_directory()
     try:
         copy = os.path.join(where, "course")

@@ -286,8 +286,15 @@ class SandboxedGrade(NbGraderPreprocessor):
             cell for cell in nb.cells if _is_test(cell.metadata.get("nbgrader", {}), cell.cell_type)
         ]
         checks = checks_for(assignment) if assignment in ASSIGNMENTS else {}
+        # Numbered as the notebook shows them, In [1], In [2], … over all code cells in order,
+        # so that a traceback's "In [n]" and the feedback's label agree.
+        labels = {
+            id(cell): n
+            for n, cell in enumerate((c for c in nb.cells if c.cell_type == "code"), start=1)
+        }
         box = Sandbox(
             [cell.source for cell in answers],
+            counts=[labels[id(cell)] for cell in answers],
             limits=self.resource_limits(),
             timeouts=self.timeouts(),
             confine=self.confine,
@@ -298,19 +305,17 @@ class SandboxedGrade(NbGraderPreprocessor):
         # Read (or made) before any student code runs; it stays in this process.
         secret = course_secret(coursedir.root)
         student = str(resources["nbgrader"].get("student", ""))
-        count = 0
         try:
             box.start()
             for cell, result in zip(answers, box.cell_results, strict=True):
-                count += 1
+                count = labels[id(cell)]
                 cell.execution_count = count
                 cell.outputs = [self._output(o, count) for o in result.outputs]
                 if result.error is not None:
                     cell.outputs.append(nbformat.v4.new_output("error", **result.error))
             with grading_draws(secret, assignment, student):
                 for cell in tests:
-                    count += 1
-                    cell.execution_count = count
+                    cell.execution_count = labels[id(cell)]
                     cell.outputs = [self._verdict(box, checks, assignment, cell)]
         finally:
             box.close()

@@ -207,6 +207,27 @@ def checks_for(assignment: str) -> dict[str, GradedCheck]:
     return dict(_REGISTRY.get(assignment, {}))
 
 
+def _show_failures_as_messages() -> None:
+    """In an IPython kernel, show a failed check as its message alone.
+
+    The frames of pendlab's grading code tell a student nothing and push the message out of
+    sight; the message says what is wrong, and where the student's own code raised
+    (:func:`pendlab.grading.checks.call`). Other exceptions keep IPython's usual traceback.
+    """
+    try:
+        from IPython import get_ipython
+    except ImportError:  # pragma: no cover - IPython comes with Jupyter
+        return
+    shell = get_ipython()
+    if shell is None or CheckFailed in (getattr(shell, "custom_exceptions", None) or ()):
+        return
+
+    def message_only(shell, etype, value, tb, tb_offset=None):
+        shell._showtraceback(etype, value, [f"{etype.__name__}: {value}"])
+
+    shell.set_custom_exc((CheckFailed,), message_only)
+
+
 def run_check(
     assignment: str, grade_id: str, namespace: Mapping[str, Any], *, hidden: bool = False
 ) -> None:
@@ -245,6 +266,7 @@ def run_check(
         graded = checks[grade_id]
     except KeyError:
         raise ValueError(f"{assignment} has no graded check {grade_id!r}") from None
+    _show_failures_as_messages()
     graded.run(namespace, hidden=hidden)
     print(f"✓ {graded.description}")
     if hidden:

@@ -97,7 +97,20 @@ def _start_worker(course: str) -> None:
     _API = NbGraderAPI(coursedir=CourseDirectory(config=config), config=config)
 
 
-def _grade_one(assignment: str, student: str) -> tuple[bool, float, str]:
+def _score(assignment: str, student: str) -> str:
+    """The submission's score as the progress line shows it, or "" if it cannot be read now."""
+    try:
+        with _API.gradebook as gb:
+            submission = gb.find_submission(assignment, student)
+            text = f"{submission.score:g}/{submission.max_score:g} points"
+            if submission.needs_manual_grade:
+                text += ", some to be graded by hand"
+            return text
+    except Exception:  # a gradebook busy with another worker: the summary has the scores
+        return ""
+
+
+def _grade_one(assignment: str, student: str) -> tuple[bool, float, str, str]:
     started = time.monotonic()
     result: dict = {}
     for _ in range(_RETRIES):
@@ -111,7 +124,9 @@ def _grade_one(assignment: str, student: str) -> tuple[bool, float, str]:
     # A run that stopped before its sandbox took the spare leaves it: it serves no one.
     SPARES.close()
     text = (result.get("error") or "") + "\n" + (result.get("log") or "")
-    return bool(result.get("success")), time.monotonic() - started, _reason(text)
+    ok = bool(result.get("success"))
+    score = _score(assignment, student) if ok else ""
+    return ok, time.monotonic() - started, _reason(text), score
 
 
 def _reason(text: str) -> str:
@@ -259,9 +274,10 @@ def grade_class(
             for future in done:
                 pair = pending.pop(future)
                 try:
-                    ok, seconds, message = future.result()
+                    ok, seconds, message, score = future.result()
                 except Exception as error:  # a worker died: this submission alone is lost
                     ok, seconds, message = False, 0.0, f"grading process failed: {error}"
+                    score = ""
                 outcome = Graded(*pair, ok=ok, seconds=seconds, message=message or notes[pair])
                 outcomes[pair] = outcome
                 if "SandboxUnavailable" in message:
@@ -269,7 +285,7 @@ def grade_class(
                     for other in pending:
                         other.cancel()
                     pending = {}
-                status = "ok" if ok else f"FAILED {message}"
+                status = (f"ok, {score}" if score else "ok") if ok else f"FAILED {message}"
                 say(
                     f"[{len(outcomes):>3}/{len(pairs)}] {pair[0]} {pair[1]}: {status} "
                     f"({seconds:.1f} s)"

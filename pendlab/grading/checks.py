@@ -20,6 +20,7 @@ from ..model import linearize
 from ..params import PRESETS, Params, as_params
 from ..simulation.reference import FOLLOW_SWINGS, Stops
 from .base import Answers, CheckFailed
+from .student_frames import where_raised
 
 __all__ = [
     "CAUGHT_IN_WORDS",
@@ -136,7 +137,7 @@ def call(
             # The rule the student met is the whole message; it must not be cut short.
             raise CheckFailed(f"`{name}`{where} raised {type(error).__name__}: {error}") from None
         raise CheckFailed(
-            f"`{name}`{where} raised {type(error).__name__}: {_short(error)}"
+            f"`{name}`{where} raised {type(error).__name__}: {_short(error)}{where_raised(error)}"
         ) from None
 
 

@@ -193,7 +193,9 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
         channel_out.write(dumps(message))
         channel_out.flush()
 
-    def execute(source: str) -> dict:
+    def execute(source: str, count: Any) -> dict:
+        if isinstance(count, int) and not isinstance(count, bool) and count > 0:
+            shell.execution_count = count  # the cell runs as In [count], the notebook's label
         outputs = _Outputs()
         shell.cell_outputs = outputs
         shell.cell_error = None
@@ -263,7 +265,10 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
                     else:
                         value = function(*args, **kwargs)
             except BaseException as exc:
-                return {"error": {"ename": type(exc).__name__, "evalue": str(exc)[:2000]}}
+                from pendlab.grading.student_frames import where_raised
+
+                evalue = str(exc)[:2000] + where_raised(exc, shell)
+                return {"error": {"ename": type(exc).__name__, "evalue": evalue}}
         if rules.get("returns") == "function" and callable(value):
             # Kept here and called by handle: a function cannot cross to the parent.
             if len(returned) >= MAX_RETURNED:
@@ -296,7 +301,7 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
                     seen[path] = sorted(os.listdir(path)) if os.path.isdir(path) else None
             send({"seen": encode(seen), "pendlab": os.path.realpath(pendlab.__file__)})
         elif op == "exec":
-            send(execute(str(request.get("source", ""))))
+            send(execute(str(request.get("source", "")), request.get("count")))
         elif op == "lookup":
             send(lookup(str(request.get("name"))))
         elif op == "call":

@@ -147,6 +147,10 @@ class Sandbox:
     refill : bool, default False
         Each time a child has been taken or started, start the next spare in `spares`, so that
         a restart or the next sandbox with the same limits does not wait for an interpreter.
+    counts : sequence of int, optional
+        The execution count of each cell, the ``In [n]`` the notebook shows beside it; the
+        child runs the cell under that number, so that its tracebacks name the cell as the
+        feedback does (default: 1, 2, …).
 
     Raises
     ------
@@ -170,10 +174,19 @@ class Sandbox:
         hidden_paths: Sequence[str] = (),
         spares: Spares | None = None,
         refill: bool = False,
+        counts: Sequence[int] | None = None,
     ):
         if refill and spares is None:
             raise ValueError("refill=True needs the spares to start the next spare in")
         self.cells = list(cells)
+        self.counts = list(range(1, len(self.cells) + 1)) if counts is None else list(counts)
+        if len(self.counts) != len(self.cells) or not all(
+            isinstance(n, int) and not isinstance(n, bool) and n > 0 for n in self.counts
+        ):
+            raise ValueError(
+                f"counts must hold one whole number > 0 per cell ({len(self.cells)}), "
+                f"got {counts!r}"
+            )
         self.limits = limits or ResourceLimits()
         self.timeouts = timeouts or Timeouts()
         self.confine = confinement_requested(confine)
@@ -200,13 +213,11 @@ class Sandbox:
     def start(self) -> None:
         """Start the child and execute the answer cells; record each cell's outputs."""
         self._spawn()
-        for index, source in enumerate(self.cells):
+        for index in range(len(self.cells)):
             if index in self._skip:
                 continue
             try:
-                reply = self._request(
-                    {"op": "exec", "source": source, "index": index}, self.timeouts.cell_timeout
-                )
+                reply = self._request(self._exec(index), self.timeouts.cell_timeout)
             except ChildDied as dead:
                 # The cell crashed or hung the child: it alone is lost, the others are replayed.
                 self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
@@ -221,12 +232,17 @@ class Sandbox:
                 outputs=clean_outputs(reply.get("outputs")), error=clean_error(reply.get("error"))
             )
 
+    def _exec(self, index: int) -> dict:
+        return {
+            "op": "exec",
+            "source": self.cells[index],
+            "index": index,
+            "count": self.counts[index],
+        }
+
     def _replay(self, index: int) -> None:
         try:
-            self._request(
-                {"op": "exec", "source": self.cells[index], "index": index},
-                self.timeouts.cell_timeout,
-            )
+            self._request(self._exec(index), self.timeouts.cell_timeout)
         except ChildDied as dead:
             self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
             self._skip.add(index)
