@@ -61,7 +61,7 @@ echo "== collecting submissions"
 for source in "${sources[@]}"; do
     if [ -d "$source" ]; then
         mkdir -p submitted
-        cp -R "$source"/. submitted/
+        cp -Rp "$source"/. submitted/
     elif [ "${source##*.}" = "zip" ]; then
         listing=$(python -m zipfile -l "$source")
         for id in "${assignments[@]}"; do
@@ -76,6 +76,21 @@ for source in "${sources[@]}"; do
         exit 2
     fi
 done
+
+# nbgrader takes a submission's time from its timestamp.txt; a folder handed in without one gets
+# the time its notebook was last written, so that grades.csv has a time for every submission.
+python - <<'EOF'
+import datetime
+from pathlib import Path
+
+for folder in Path("submitted").glob("*/*"):
+    notebooks = list(folder.glob("*.ipynb"))
+    stamp = folder / "timestamp.txt"
+    if notebooks and not stamp.exists():
+        written = max(notebook.stat().st_mtime for notebook in notebooks)
+        when = datetime.datetime.fromtimestamp(written, datetime.timezone.utc)
+        stamp.write_text(when.strftime("%Y-%m-%d %H:%M:%S.%f %Z"))
+EOF
 
 echo "== autograding"
 targets=()

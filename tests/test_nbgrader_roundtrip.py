@@ -458,10 +458,34 @@ def test_feedback_is_html_with_the_scores_and_the_check_messages(course):
 def test_export_writes_a_csv_of_every_score(course):
     with open(course / "grades.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
-    by_key = {(row["assignment"], row["student_id"]): float(row["raw_score"]) for row in rows}
+    by_key = {
+        (row["assignment"], row["student_id"]): float(row["raw_score"])
+        for row in rows
+        if row["status"] != "missing"
+    }
     for assignment in ASSIGNMENTS:
         assert by_key[(assignment, "perfect")] == sum(full_marks(assignment).values())
         assert by_key[(assignment, "blank")] == 0.0
     assignment, _, failing = MISTAKES["preset-a-numbers"]
     lost = sum(full_marks(assignment)[grade_id] for grade_id in failing)
     assert by_key[(assignment, "preset-a-numbers")] == sum(full_marks(assignment).values()) - lost
+
+
+def test_export_marks_a_missing_submission_and_dates_every_other(course):
+    with open(course / "grades.csv", newline="") as handle:
+        rows = {(row["assignment"], row["student_id"]): row for row in csv.DictReader(handle)}
+    submitted, missing = [], []
+    for (_, student), row in rows.items():
+        (submitted if row["status"] != "missing" else missing).append(row)
+        if student == "perfect":
+            assert row["status"] in ("graded", "manual grading pending"), row
+    # exercise 4 has an interpretation graded by hand; exercise 1 has none
+    assert rows[("04-saturation", "perfect")]["status"] == "manual grading pending"
+    assert rows[("01-nonlinear-model", "perfect")]["status"] == "graded"
+    # a mistake's student handed in one assignment: the others are missing, not zero
+    assert rows[("01-nonlinear-model", "wrong-sign")]["status"] == "missing"
+    for row in missing:
+        assert row["raw_score"] == row["score"] == row["timestamp"] == "", row
+    for row in submitted:
+        assert row["timestamp"], row
+        assert float(row["raw_score"]) >= 0.0

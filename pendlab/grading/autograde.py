@@ -75,6 +75,8 @@ def configure(c: Any) -> None:
     if FeedbackHiddenTests not in feedback:
         feedback.insert(1, FeedbackHiddenTests)
     c.GenerateFeedback.preprocessors = feedback
+    # A missing submission is "missing" in grades.csv, not a zero (pendlab.grading.export).
+    c.ExportApp.plugin_class = "pendlab.grading.export.CourseCsvExport"
     if sys.argv[1:2] == ["autograde"]:
         # Start the first child interpreter while nbgrader sets itself up.
         SPARES.prelaunch()
