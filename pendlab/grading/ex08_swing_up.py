@@ -70,10 +70,6 @@ def _number(value, what: str) -> float:
     return array.item()
 
 
-def _rod_rate(p: Params) -> float:
-    return math.sqrt(3.0 * p.g / (4.0 * p.l))
-
-
 def _gain(p: Params) -> np.ndarray:
     """The grader's balancing gain: discrete LQR at 100 Hz with :data:`WEIGHTS`."""
     return swing._balancing_gain(p, SAMPLE_TIME, np.array(WEIGHTS))
@@ -139,7 +135,7 @@ SIGNIFICANT_RATE = 0.1
 )
 def check_pumping_acceleration(answers, hidden):
     for p in _cases("pumping", hidden):
-        mgl, w0 = p.m * p.g * p.l, _rod_rate(p)
+        mgl, w0 = p.m * p.g * p.l, swing._rod_rate(p)
         hanging = equilibrium("hanging")
         where = f"for {describe(p)}"
         a = _number(
@@ -161,7 +157,7 @@ def check_pumping_acceleration(answers, hidden):
                     f"your law asks for a = {a:.3g} m/s² {here}, more than g: keep it within "
                     "n g (n = 0.5 suggested) with a saturation, which the motor can give"
                 )
-            e = ((2 / 3) * p.m * p.l**2 * x[3] ** 2 + mgl * math.cos(x[2]) - mgl) / mgl
+            e = (swing._rod_energy(x, p) - mgl) / mgl
             sigma = x[3] * math.cos(x[2]) / w0
             if abs(e) < SIGNIFICANT_ERROR or abs(sigma) < SIGNIFICANT_RATE:
                 continue
@@ -378,7 +374,7 @@ def _verdict(p: Params, run, where: str, asked_peak: float) -> str | None:
     if run.stopped is not None:
         return f"the cart ran off beyond 100 m {where}{clipped}"
     mgl = p.m * p.g * p.l
-    rod = (2 / 3) * p.m * p.l**2 * run.x[3] ** 2 + mgl * np.cos(run.x[2])
+    rod = swing._rod_energy(run.x, p)
     if np.all(phi >= ANGLE_TOLERANCE) and rod.max() >= 0.9 * mgl:
         return (
             f"the rod never came within {ANGLE_TOLERANCE:g} rad of upright in {TIME_LIMIT:g} s "
