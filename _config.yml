@@ -43,6 +43,10 @@ latex:
     targetname: pendlab.tex
 
 html:
+  # The address the book is published at. pendlab's wheel is served with the book, and every
+  # install line (preface, exercise pages, the notebooks' set-up cell, Binder) points at it:
+  # change it to your course's own and run `make release` and `make book`.
+  baseurl: https://pendlab.github.io/pendlab/
   use_search_button: true
   use_download_button: true
   use_repository_button: true
@@ -55,6 +59,7 @@ sphinx:
     - sphinx.ext.napoleon
   local_extensions:
     pendlab_autodoc: book/_ext
+    pendlab_wheel: book/_ext
   config:
     nb_execution_show_tb: true
     nb_execution_raise_on_error: true

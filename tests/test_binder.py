@@ -1,26 +1,26 @@
-"""The Binder environment installs what pendlab needs to run."""
+"""The Binder environment installs pendlab from the wheel the published book serves."""
 
-import re
-import tomllib
 from pathlib import Path
+
+from pendlab import publishing
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def requirement_name(line: str) -> str:
-    return re.split(r"[<>=!~\[; ]", line.strip(), maxsplit=1)[0].lower()
-
-
-def test_binder_requirements_cover_the_runtime_dependencies():
-    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    needed = {requirement_name(dep) for dep in project["dependencies"]}
+def requirements() -> list[str]:
     lines = (ROOT / "binder" / "requirements.txt").read_text().splitlines()
-    listed = {requirement_name(line) for line in lines if line.strip() and not line.startswith("#")}
-    assert needed <= listed, f"binder/requirements.txt lacks {sorted(needed - listed)}"
-    assert "jupytext" in listed  # the chapters are MyST Markdown
+    return [line.strip() for line in lines if line.strip() and not line.startswith("#")]
 
 
-def test_binder_post_build_installs_the_package():
-    post_build = ROOT / "binder" / "postBuild"
-    assert post_build.stat().st_mode & 0o111, "postBuild must be executable"
-    assert "pip install --no-deps ." in post_build.read_text()
+def test_binder_installs_pendlab_from_the_books_wheel():
+    # The wheel brings pendlab's own dependencies; Binder brings Jupyter.
+    assert publishing.requirement(ROOT, student=False) in requirements()
+
+
+def test_binder_opens_the_myst_chapters_as_notebooks():
+    assert any(line.startswith("jupytext") for line in requirements())
+
+
+def test_nothing_else_installs_pendlab_on_binder():
+    # A postBuild installing the repository's checkout would shadow the published wheel.
+    assert not (ROOT / "binder" / "postBuild").exists()

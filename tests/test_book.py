@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 from urllib.parse import parse_qs, unquote, urlsplit
 
@@ -32,6 +33,8 @@ from book_browser import (
     source_pages,
     toc_pages,
 )
+
+from pendlab import publishing
 
 
 def test_every_page_is_in_the_table_of_contents():
@@ -157,10 +160,13 @@ def test_book_has_animations_that_play_without_a_kernel(pages_in_browser):
 def test_make_pdf_typesets_the_book_without_missing_glyphs_or_references():
     missing = [tool for tool in ("xelatex", "latexmk") if shutil.which(tool) is None]
     if missing:
-        pytest.skip(
+        reason = (
             f"make pdf needs {' and '.join(missing)}: apt-get install texlive-xetex latexmk "
             "texlive-latex-extra texlive-fonts-recommended fonts-freefont-otf lmodern"
         )
+        if os.environ.get("CI") == "true":  # .ci/run installs them: CI must typeset the book
+            pytest.fail(reason)
+        pytest.skip(reason)
     jupyter_book = Path(sys.executable).parent / "jupyter-book"
     result = subprocess.run(
         [str(jupyter_book), *BUILD_ARGS, "--builder", "pdflatex"],
@@ -214,10 +220,30 @@ def test_exercise_page_launch_links_carry_their_query_once_escaped(pages_in_brow
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("page", ["preface", *EXERCISE_PAGES])
-def test_page_gives_the_colab_install_line_for_the_configured_repository(pages_in_browser, page):
-    line = f'%pip install "pendlab @ git+{course_repository()}"'
+@pytest.mark.parametrize("page", EXERCISE_PAGES)
+def test_exercise_page_installs_pendlab_from_the_wheel_the_book_serves(pages_in_browser, page):
+    line = f'pip install "{publishing.requirement(ROOT)}"'
     assert line in pages_in_browser[page]["text"], f"{page} does not show {line}"
+
+
+@pytest.mark.slow
+def test_preface_gives_the_three_commands_for_each_system(pages_in_browser):
+    text = pages_in_browser["preface"]["text"]
+    for system in ("windows", "unix"):
+        for command in publishing.student_commands(ROOT, system):
+            assert command in text, f"the preface does not show {command}"
+
+
+@pytest.mark.slow
+def test_the_built_book_serves_the_wheel_its_install_lines_name(built_book):
+    # The install lines name <html.baseurl>/_static/wheels/<wheel>: the same path in the output.
+    address = publishing.book_address(ROOT)
+    relative = publishing.wheel_url(ROOT).removeprefix(address)
+    wheel = built_book / relative
+    assert wheel.is_file(), f"{relative} is not in the built book"
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "pendlab/__init__.py" in names
+    assert "pendlab/grading/sandbox/__init__.py" in names
 
 
 @pytest.mark.slow

@@ -1,7 +1,9 @@
-"""The exercise notebooks: as the registry makes them, solutions run fast, blanks fail softly.
+"""The exercise notebooks as the registry and the release step make them.
 
 The release notebooks' equality with a fresh ``nbgrader generate_assignment`` is tested with real
-nbgrader in ``test_nbgrader_roundtrip.py``.
+nbgrader in ``test_nbgrader_roundtrip.py``; that every solution runs with its self-checks passing
+and every blank release fails only where the student writes, in a student's own environment, in
+``test_student_route.py``.
 """
 
 from __future__ import annotations
@@ -12,8 +14,6 @@ from nbgrader_helpers import (
     ROOT,
     SOLUTIONS,
     autograded_tests,
-    cell_errors,
-    execute,
     nbgrader_cells,
     notebook_path,
     read,
@@ -76,42 +76,3 @@ def test_releases_hide_solutions_and_hidden_tests(assignment):
         assert marker not in text
     assert autograded_tests(release) == autograded_tests(read(notebook_path(SOLUTIONS, assignment)))
     assert all(not cell.get("outputs") for cell in release.cells if cell.cell_type == "code")
-
-
-@pytest.mark.parametrize("assignment", WRITTEN)
-def test_solution_runs_top_to_bottom_and_passes_every_check(assignment):
-    # How long it takes is a benchmark's business, not a test's: on a loaded machine a limit on
-    # the wall clock fails for no fault of the notebook.
-    nb = read(notebook_path(SOLUTIONS, assignment))
-    nb, _ = execute(nb, SOLUTIONS / assignment)
-    for cell in nbgrader_cells(nb, grade=True, solution=False):
-        printed = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
-        # The source cell runs the visible and the hidden check: each prints a tick.
-        assert printed.count("✓") == 2, cell.source
-
-
-def _role(cell) -> str:
-    meta = cell.metadata.get("nbgrader", {})
-    if meta.get("solution"):
-        return "answer"
-    if meta.get("grade"):
-        return "test"
-    return "set-up"
-
-
-@pytest.mark.parametrize("assignment", WRITTEN)
-def test_blank_release_fails_only_in_answers_and_self_checks(assignment):
-    nb = read(notebook_path(EXERCISES, assignment))
-    nb, _ = execute(nb, EXERCISES / assignment, allow_errors=True)
-    errors = cell_errors(nb)
-    tests_failed = 0
-    for cell, ename, evalue in errors:
-        role = _role(cell)
-        assert role != "set-up", f"a set-up cell failed: {ename}: {evalue}\n{cell.source}"
-        if role == "answer":
-            assert ename == "NotImplementedError", (ename, evalue)
-        else:
-            tests_failed += 1
-            assert ename == "CheckFailed", (ename, evalue)
-            assert "not written yet" in evalue or "does not define" in evalue, evalue
-    assert tests_failed == len(nbgrader_cells(nb, grade=True, solution=False))

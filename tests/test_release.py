@@ -83,7 +83,7 @@ def test_a_test_cell_whose_check_is_not_registered_is_refused():
     with pytest.raises(ReleaseError) as refused:
         _sync(_edit(_committed(), ghost))
     message = str(refused.value)
-    assert f"{NAME}: test cell 'lqr_weights', cell 9 (id 'test-lqr_gain')" in message
+    assert f"{NAME}: test cell 'lqr_weights', cell 10 (id 'test-lqr_gain')" in message
     assert "no registered check" in message
     assert f"checks registered for {ASSIGNMENT} ('place_gain', 'lqr_gain')" in message
     # ... and the check that lost its cell is named too.
@@ -105,7 +105,7 @@ def test_a_test_cell_that_runs_no_check_or_a_check_twice_is_refused():
     def no_call(cells):
         _test_cell(cells, "place_gain")["source"] = ["assert place_gain is not None"]
 
-    with pytest.raises(ReleaseError, match=r"'place_gain', cell 5 .* has no run_check"):
+    with pytest.raises(ReleaseError, match=r"'place_gain', cell 6 .* has no run_check"):
         _sync(_edit(_committed(), no_call))
 
     def twice(cells):

@@ -22,6 +22,8 @@ from urllib.parse import urlencode
 import yaml
 from IPython.display import Markdown
 
+from pendlab import publishing
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -48,9 +50,8 @@ def course_config() -> dict:
 
 
 def pip_install_line() -> str:
-    """The notebook line that installs pendlab from the course's repository (needed on Colab)."""
-    repository = course_config()["repository"]["url"].rstrip("/")
-    return f'%pip install "pendlab @ git+{repository}"'
+    """The command that installs pendlab from the wheel the published book serves."""
+    return f'pip install "{publishing.requirement(ROOT)}"'
 
 
 def launch_urls(assignment: str) -> dict[str, str]:
@@ -94,7 +95,7 @@ class LaunchLinks:
         return (
             f"<p>Open the notebook on {links}.</p>\n"
             f"<p>{escape(COLAB_NOTE)}</p>\n"
-            f'<pre class="colab-install"><code>{escape(self.install)}</code></pre>\n'
+            f'<pre class="pendlab-install"><code>{escape(self.install)}</code></pre>\n'
             f"<p>{escape(COLAB_AFTER)}</p>"
         )
 
@@ -107,12 +108,13 @@ class LaunchLinks:
 
 
 COLAB_NOTE = (
-    "Binder installs pendlab when it starts the notebook. Colab does not: on Colab, the first "
-    "cell to run is a new code cell at the top of the notebook containing"
+    "Binder installs pendlab when it starts the notebook, and on Colab the notebook's first "
+    "cell installs it (quietly, in about a minute). In a Jupyter of your own, install it once, "
+    "into the environment the notebook runs in:"
 )
 COLAB_AFTER = (
-    "which installs pendlab from the course's repository; then run the notebook's own cells "
-    "from the top."
+    "or follow the preface's three commands, which make that environment and start JupyterLab "
+    "in it."
 )
 
 

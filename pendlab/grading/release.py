@@ -21,6 +21,12 @@ test cell runs. It writes nothing unless every notebook of the course passes. It
 else in a notebook, to the byte — its JSON is written back as Jupyter and ``ruff format`` write
 it — and running it twice changes nothing.
 
+It also writes each notebook's set-up cell, the first code cell (grade_id ``install-pendlab``),
+which installs pendlab on Colab from the wheel the published book serves
+(:func:`pendlab.publishing.setup_cell_source`): the cell is added when missing and rewritten
+when the book's address (``html: baseurl:`` of ``_config.yml``) or pendlab's version changed.
+A course directory without ``_config.yml`` (no book) keeps its set-up cells as they are.
+
 Manually graded cells (the written answers, such as the interpretation in exercise 4) have no
 registered check: their points are set in the solution notebook's nbgrader metadata, as nbgrader
 has them, and this step leaves those cells alone.
@@ -37,6 +43,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from ..publishing import SETUP_CELL_ID, setup_cell_source
 from .base import ASSIGNMENTS, GradedCheck, checks_for
 
 __all__ = ["ReleaseError", "release", "sync_notebook"]
@@ -93,8 +100,56 @@ def _points(points: float) -> int | float:
     return int(points) if float(points).is_integer() else float(points)
 
 
+def _cell_source(cell: Mapping[str, Any]) -> str:
+    lines = cell.get("source", "")
+    return "".join(lines) if isinstance(lines, list) else lines
+
+
+def _sync_setup_cell(notebook: dict[str, Any], setup: str, name: str) -> list[str]:
+    """Put `setup` into the notebook's set-up cell, adding the cell before the first code cell."""
+    cells = notebook.setdefault("cells", [])
+    found = [
+        cell
+        for cell in cells
+        if cell.get("metadata", {}).get("nbgrader", {}).get("grade_id") == SETUP_CELL_ID
+    ]
+    if found:
+        cell = found[0]
+        if _cell_source(cell) == setup and cell.get("cell_type") == "code":
+            return []
+        cell["cell_type"] = "code"
+        cell["source"] = setup.splitlines(True)
+        return [f"{name}: set-up cell {SETUP_CELL_ID!r}: its source → the course's install lines"]
+    first_code = next((i for i, c in enumerate(cells) if c.get("cell_type") == "code"), len(cells))
+    cell = {
+        "cell_type": "code",
+        "execution_count": None,
+        "metadata": {
+            "nbgrader": {
+                "grade": False,
+                "grade_id": SETUP_CELL_ID,
+                "locked": True,
+                "schema_version": 3,
+                "solution": False,
+                "task": False,
+            }
+        },
+        "outputs": [],
+        "source": setup.splitlines(True),
+    }
+    if notebook.get("nbformat_minor", 0) >= 5 or any("id" in c for c in cells):
+        cell = {"cell_type": "code", "execution_count": None, "id": SETUP_CELL_ID, **cell}
+    cells.insert(first_code, cell)
+    return [f"{name}: set-up cell {SETUP_CELL_ID!r} added before the first code cell"]
+
+
 def sync_notebook(
-    text: str, assignment: str, checks: Mapping[str, GradedCheck], *, name: str = "notebook"
+    text: str,
+    assignment: str,
+    checks: Mapping[str, GradedCheck],
+    *,
+    name: str = "notebook",
+    setup: str | None = None,
 ) -> tuple[str, list[str]]:
     """The notebook `text` with the registry's grading metadata written into its test cells.
 
@@ -108,6 +163,9 @@ def sync_notebook(
         The assignment's registered checks, by grade_id (:func:`~pendlab.grading.checks_for`).
     name : str
         How error messages name the notebook.
+    setup : str, optional
+        The source of the set-up cell (:func:`pendlab.publishing.setup_cell_source`); when
+        given, the notebook's cell ``install-pendlab`` gets it, and is added if missing.
 
     Returns
     -------
@@ -179,6 +237,8 @@ def sync_notebook(
             )
     if problems:
         raise ReleaseError("\n".join(problems))
+    if setup is not None:
+        changes += _sync_setup_cell(notebook, setup, name)
     if not changes:
         return text, []
     if _dump(json.loads(text)) != text:
@@ -227,6 +287,12 @@ def release(
     root = Path(root)
     folder = root / source
     problems: list[str] = []
+    setup = None
+    if (root / "_config.yml").is_file():
+        try:
+            setup = setup_cell_source(root)
+        except ValueError as error:
+            problems.append(f"the notebooks' set-up cell: {error}")
     if assignments is None:
         assignments = list(ASSIGNMENTS)
         if folder.is_dir():
@@ -254,7 +320,7 @@ def release(
             continue
         text = path.read_bytes().decode("utf-8")  # as it is: no newline translation
         try:
-            new, done = sync_notebook(text, assignment, checks, name=name)
+            new, done = sync_notebook(text, assignment, checks, name=name, setup=setup)
         except ReleaseError as error:
             problems.append(str(error))
             continue

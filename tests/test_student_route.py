@@ -1,0 +1,213 @@
+"""The student's route, for real: the preface's three commands, then every notebook in that alone.
+
+The wheel is built as ``make book`` builds it (:func:`pendlab.publishing.build_wheel`) and served
+over HTTP under the path the book gives it, ``_static/wheels/``; the preface's commands for macOS
+and Linux then run as written, with the local address in place of the published one: a fresh
+virtual environment, one ``pip install "pendlab[student] @ <wheel>"``, ``jupyter lab``. In that
+environment, which has pendlab from the wheel and nothing of the course's repository, every
+solution notebook runs with all its self-checks passing and every released notebook fails only
+where the student has to write something.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+import zipfile
+from pathlib import Path
+
+import pytest
+from book_browser import serve
+from nbgrader_helpers import (
+    EXERCISES,
+    ROOT,
+    SOLUTIONS,
+    cell_errors,
+    nbgrader_cells,
+    notebook_path,
+    read,
+)
+
+from pendlab import publishing
+from pendlab.grading import ASSIGNMENTS
+
+pytestmark = pytest.mark.slow
+
+#: What only the course's authors and instructors use: none of it is in a student's environment.
+INSTRUCTOR_TOOLS = ("nbgrader", "sphinx", "jupyter_book", "pytest", "selenium", "ruff")
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """A folder laid out as the built book's output, holding only the wheel."""
+    site = tmp_path_factory.mktemp("site")
+    publishing.build_wheel(ROOT, site / publishing.WHEEL_FOLDER)
+    return site
+
+
+@pytest.fixture(scope="module")
+def wheel(site) -> Path:
+    return site / publishing.WHEEL_FOLDER / publishing.wheel_name(ROOT)
+
+
+def student_environment() -> dict[str, str]:
+    """The environment of a student's terminal: nothing of the course's own .venv."""
+    ours = str(Path(sys.executable).parent)
+    env = {
+        key: value
+        for key, value in os.environ.items()
+        if not key.startswith(("PYTHON", "VIRTUAL_ENV", "PIP_REQUIRE", "JUPYTER"))
+    }
+    path = [p for p in env.get("PATH", "").split(os.pathsep) if p and p != ours]
+    env["PATH"] = os.pathsep.join(path)
+    env["MPLBACKEND"] = "Agg"
+    return env
+
+
+@pytest.fixture(scope="module")
+def student(tmp_path_factory, site) -> Path:
+    """The student's folder after the preface's first two commands; the environment is in it."""
+    folder = tmp_path_factory.mktemp("student")
+    with serve(site) as base:
+        url = f"{base}{publishing.WHEEL_FOLDER}/{publishing.wheel_name(ROOT)}"
+        make, install, _ = publishing.student_commands(ROOT, "unix", url=url)
+        for command in (make, install):
+            done = subprocess.run(
+                shlex.split(command),
+                cwd=folder,
+                env=student_environment(),
+                capture_output=True,
+                text=True,
+                timeout=900,
+                check=False,
+            )
+            assert done.returncode == 0, f"{command} failed:\n{done.stdout}\n{done.stderr[-3000:]}"
+    return folder
+
+
+def in_student_env(student: Path, *args: str, cwd: Path | None = None, timeout: int = 600):
+    return subprocess.run(
+        [str(student / "pendlab-env" / "bin" / args[0]), *args[1:]],
+        cwd=cwd or student,
+        env=student_environment(),
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
+    )
+
+
+def test_the_wheel_holds_every_subpackage_and_nothing_instructor_only(wheel):
+    names = set(zipfile.ZipFile(wheel).namelist())
+    packages = {
+        path.relative_to(ROOT).as_posix() for path in (ROOT / "pendlab").rglob("__init__.py")
+    }
+    assert packages, "no packages found under pendlab/"
+    assert packages <= names, f"missing from the wheel: {sorted(packages - names)}"
+    assert "pendlab/kernel.py" in names
+    course_only = ("solutions/", "exercises/", "book/", "tests/", "scripts/", "bench/")
+    assert not [name for name in names if name.startswith(course_only)]
+    for private in ("nbgrader_config.py", ".pendlab-grading-secret", "gradebook.db"):
+        assert not [name for name in names if name.endswith(private)], private
+    assert not [name for name in names if "__pycache__" in name or name.endswith(".pyc")]
+    with zipfile.ZipFile(wheel) as archive:
+        for name in names:
+            text = archive.read(name).decode("utf-8", errors="replace")
+            assert "### BEGIN SOLUTION" not in text, f"{name} holds a solution"
+            assert "### BEGIN HIDDEN TESTS" not in text, f"{name} holds hidden tests"
+
+
+def test_the_student_environment_has_pendlab_from_the_wheel_and_no_instructor_tools(student):
+    where = in_student_env(student, "python", "-c", "import pendlab; print(pendlab.__file__)")
+    assert where.returncode == 0, where.stderr
+    assert Path(where.stdout.strip()).is_relative_to(student / "pendlab-env")
+    for tool in INSTRUCTOR_TOOLS:
+        found = in_student_env(student, "python", "-c", f"import {tool}")
+        assert found.returncode != 0, f"{tool} is in a student's environment"
+
+
+def test_the_third_command_starts_jupyter_lab(student):
+    *_, start = publishing.student_commands(ROOT, "unix")
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    # Jupyter refuses to start as root unless told it may; a student is not root.
+    extra = ["--allow-root"] if os.geteuid() == 0 else []
+    log = student / "jupyter-lab.log"
+    with log.open("w") as output:
+        server = subprocess.Popen(
+            [*shlex.split(start), "--no-browser", f"--port={port}", "--ServerApp.token=", *extra],
+            cwd=student,
+            env=student_environment(),
+            stdout=output,
+            stderr=subprocess.STDOUT,
+        )
+    try:
+        deadline = time.monotonic() + 120
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/lab", timeout=5) as page:
+                    assert page.status == 200
+                    assert "JupyterLab" in page.read().decode("utf-8", errors="replace")
+                break
+            except OSError:
+                if server.poll() is not None or time.monotonic() > deadline:
+                    said = log.read_text(errors="replace")[-3000:]
+                    raise AssertionError(f"jupyter lab did not start:\n{said}") from None
+                time.sleep(0.5)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def run_notebook(student: Path, source: Path, tmp_path: Path, *, allow_errors: bool):
+    """Execute a copy of the notebook `source` with the student environment's own Jupyter."""
+    folder = tmp_path / source.parent.name
+    shutil.copytree(source.parent, folder)
+    args = ["jupyter", "nbconvert", "--to", "notebook", "--execute", "--inplace"]
+    args += ["--ExecutePreprocessor.timeout=300", source.name]
+    if allow_errors:
+        args.append("--allow-errors")
+    done = in_student_env(student, *args, cwd=folder)
+    assert done.returncode == 0, f"{source.name}:\n{done.stderr[-4000:]}"
+    return read(folder / source.name)
+
+
+@pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
+def test_a_solution_runs_with_every_self_check_passing(student, assignment, tmp_path):
+    nb = run_notebook(student, notebook_path(SOLUTIONS, assignment), tmp_path, allow_errors=False)
+    for cell in nbgrader_cells(nb, grade=True, solution=False):
+        printed = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
+        # The source cell runs the visible and the hidden check: each prints a tick.
+        assert printed.count("✓") == 2, cell.source
+
+
+def _role(cell) -> str:
+    meta = cell.metadata.get("nbgrader", {})
+    if meta.get("solution"):
+        return "answer"
+    if meta.get("grade"):
+        return "test"
+    return "set-up"
+
+
+@pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
+def test_a_blank_release_fails_only_in_answers_and_self_checks(student, assignment, tmp_path):
+    nb = run_notebook(student, notebook_path(EXERCISES, assignment), tmp_path, allow_errors=True)
+    tests_failed = 0
+    for cell, ename, evalue in cell_errors(nb):
+        role = _role(cell)
+        assert role != "set-up", f"a set-up cell failed: {ename}: {evalue}\n{cell.source}"
+        if role == "answer":
+            assert ename == "NotImplementedError", (ename, evalue)
+        else:
+            tests_failed += 1
+            assert ename == "CheckFailed", (ename, evalue)
+            assert "not written yet" in evalue or "does not define" in evalue, evalue
+    assert tests_failed == len(nbgrader_cells(nb, grade=True, solution=False))
