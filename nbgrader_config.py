@@ -5,10 +5,13 @@ The instructor's notebooks (solutions and hidden tests) are the nbgrader *source
 which is committed. Submissions, the gradebook and feedback stay local (see ``.gitignore``).
 """
 
+import os
+
 c = get_config()  # noqa: F821 — provided by nbgrader when it loads this file
 
 c.CourseDirectory.course_id = "pendlab"
-c.CourseDirectory.root = "."
+# The folder of this file, as an absolute path (nbgrader warns at every step about a relative one).
+c.CourseDirectory.root = os.path.dirname(os.path.abspath(__file__))
 c.CourseDirectory.source_directory = "solutions"
 c.CourseDirectory.release_directory = "exercises"
 

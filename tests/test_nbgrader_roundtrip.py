@@ -450,7 +450,16 @@ def test_feedback_is_html_with_the_scores_and_the_check_messages(course):
         html = (course / "feedback" / student / assignment / f"{assignment}.html").read_text()
         assert html.lstrip().lower().startswith("<!doctype html")
         total = sum(scores(course, assignment, student).values())
-        assert f"Score: {total:.1f} / {max_points(assignment):.1f}" in html
+        by_hand = max_points(assignment) - sum(full_marks(assignment).values())
+        if by_hand:  # nobody has graded the written answers yet: the page says so
+            assert (
+                f"Score so far: {total:.1f} / {max_points(assignment):.1f}; "
+                f"{by_hand:.1f} points to be graded by hand"
+            ) in html
+            assert f"to be graded by hand, {by_hand:.1f} points" in html
+            assert f"Score: 0.0 / {by_hand:.1f}" not in html
+        else:
+            assert f"Score: {total:.1f} / {max_points(assignment):.1f}" in html
     wrong_sign = course / "feedback" / "wrong-sign" / "02-state-feedback" / "02-state-feedback.html"
     assert "this course uses u = −Kx" in wrong_sign.read_text()
 
@@ -489,3 +498,22 @@ def test_export_marks_a_missing_submission_and_dates_every_other(course):
     for row in submitted:
         assert row["timestamp"], row
         assert float(row["raw_score"]) >= 0.0
+
+
+def test_feedback_made_again_after_grading_by_hand_shows_the_points(course):
+    # The last test of the file: it grades one student's written answer in the gradebook.
+    from nbgrader.api import Gradebook
+
+    student, assignment = "blocks-04", "04-saturation"
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gradebook:
+        grade = gradebook.find_grade("interpretation", assignment, assignment, student)
+        grade.manual_score = 1.5
+        grade.needs_manual_grade = False
+        gradebook.db.commit()
+    # What `make feedback ASSIGNMENTS=04-saturation` runs, for this student.
+    nbgrader(course, "generate_feedback", "--force", assignment, "--student", student)
+    html = (course / "feedback" / student / assignment / f"{assignment}.html").read_text()
+    total = sum(scores(course, assignment, student).values()) + 1.5
+    assert f"Score: {total:.1f} / {max_points(assignment):.1f}" in html
+    assert "Score: 1.5 / 2.0" in html
+    assert "to be graded by hand" not in html

@@ -26,16 +26,25 @@ from __future__ import annotations
 import os
 import sys
 import time
+import warnings
 from typing import Any
 
 import nbformat
 from nbconvert.exporters.exporter import ResourcesDict
 from nbformat.notebooknode import NotebookNode
 from nbgrader.coursedir import CourseDirectory
-from nbgrader.preprocessors import ClearHiddenTests, DeduplicateIds, Execute, NbGraderPreprocessor
+from nbgrader.preprocessors import (
+    ClearHiddenTests,
+    DeduplicateIds,
+    Execute,
+    GetGrades,
+    NbGraderPreprocessor,
+)
+from sqlalchemy.exc import SAWarning
 from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
+from .feedback_pages import FeedbackExporter, FeedbackGrades, FeedbackHiddenTests
 from .sandbox import ResourceLimits, Sandbox, Spares, StudentError, Timeouts
 from .secret import course_secret, grading_draws
 
@@ -70,25 +79,23 @@ def configure(c: Any) -> None:
     autograde[autograde.index(Execute)] = SandboxedGrade
     c.Autograde.sanitize_preprocessors = sanitize
     c.Autograde.autograde_preprocessors = autograde
-    # nbgrader 0.9's feedback keeps the hidden test regions in the test cells' source.
+    # The feedback pages: no hidden tests, and a cell not graded by hand yet says so.
     feedback = list(GenerateFeedback.preprocessors.default())
-    if FeedbackHiddenTests not in feedback:
-        feedback.insert(1, FeedbackHiddenTests)
+    feedback[feedback.index(GetGrades)] = FeedbackGrades
+    feedback.insert(1, FeedbackHiddenTests)
     c.GenerateFeedback.preprocessors = feedback
+    c.GenerateFeedback.exporter_class = FeedbackExporter
     # A missing submission is "missing" in grades.csv, not a zero (pendlab.grading.export).
     c.ExportApp.plugin_class = "pendlab.grading.export.CourseCsvExport"
+    # nbgrader's gradebook adds a new student's first submission in a way SQLAlchemy 2 reports
+    # as "Object of type <SubmittedAssignment> not in session" while it autoflushes: the rows
+    # are written all the same (the round trip reads them back), so the warning is only noise.
+    warnings.filterwarnings(
+        "ignore", message=r"Object of type <Submitted\w+> not in session", category=SAWarning
+    )
     if sys.argv[1:2] == ["autograde"]:
         # Start the first child interpreter while nbgrader sets itself up.
         SPARES.prelaunch()
-
-
-class FeedbackHiddenTests(ClearHiddenTests):
-    """Remove the hidden test regions from the notebooks that feedback is made of.
-
-    Unlike at release time, a stray delimiter in a student's own cell is not an error here.
-    """
-
-    enforce_metadata = Bool(False).tag(config=True)
 
 
 #: The children this grading process starts ahead of time. nbgrader makes the preprocessors
