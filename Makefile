@@ -12,7 +12,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book pdf lint bench clean help grade release grade-parallel
+.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback
 
 help:
 	@echo "make test    lint and run the test suite"
@@ -22,6 +22,8 @@ help:
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
+	@echo "make feedback [ASSIGNMENTS=...]   make the feedback pages again (after grading by hand)"
+	@echo "make export [LMS=course|canvas|moodle]   the grades as grades.csv, or for Canvas or Moodle"
 
 $(STAMP): pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
@@ -81,6 +83,26 @@ grade: $(STAMP)
 # summary; the same sandboxed pipeline as `nbgrader autograde`.
 grade-parallel: $(STAMP)
 	$(BIN)/python -m pendlab.grading.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS))
+
+# The feedback pages, made again from the gradebook: after grading by hand, the cells that said
+# "to be graded by hand" show their points. --force replaces the pages made before.
+feedback: $(STAMP)
+	@for id in $(or $(ASSIGNMENTS),$(notdir $(wildcard solutions/0*))); do \
+		nbgrader generate_feedback --force $$id || exit 1; done
+
+# The gradebook's scores as one file: the course's grades.csv (pendlab.grading.export), or a file
+# that Canvas's or Moodle's gradebook imports as it is (pendlab.grading.lms_export).
+LMS ?= course
+EXPORTER_course := pendlab.grading.export.CourseCsvExport
+EXPORTER_canvas := pendlab.grading.lms_export.CanvasExport
+EXPORTER_moodle := pendlab.grading.lms_export.MoodleExport
+GRADES_course := grades.csv
+GRADES_canvas := grades-canvas.csv
+GRADES_moodle := grades-moodle.csv
+
+export: $(STAMP)
+	@test -n "$(EXPORTER_$(LMS))" || { echo "usage: make export [LMS=course|canvas|moodle]"; exit 2; }
+	nbgrader export --exporter $(EXPORTER_$(LMS)) --to $(GRADES_$(LMS))
 
 clean:
 	rm -rf _build
