@@ -1099,6 +1099,7 @@ def test_the_suggested_design_holds_every_unseen_set_the_design_check_may_draw()
         assert np.all(np.max(np.abs(x - xhat)[:, late], axis=1) < 0.8 * ex06.ESTIMATED), p
 
 
+@pytest.mark.slow
 def test_block_diagram_routes_pass():
     namespace = {"np": np, "control": control, "pendlab": pendlab}
     exec(block_diagrams.SIMULATE_SATURATED, namespace)

@@ -135,6 +135,7 @@ def test_position_zero_is_a_zero_of_the_transfer_function(name):
     assert np.isclose(z, np.sqrt(3 * 9.8 / 4))
 
 
+@pytest.mark.slow
 def test_sensitivity_bound_holds_for_a_controller_on_position():
     """The bound against the formula, and a stabilising controller from r alone respects it."""
     assert np.isclose(sensitivity_peak_bound(3.0, 2.0), 5.0)

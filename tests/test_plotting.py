@@ -104,6 +104,7 @@ def test_draw_cartpole_force_arrow_points_the_way_of_the_force():
     assert not draw_cartpole(ax, [0.0, 0.0, 0.0, 0.0]).arrow.get_visible()
 
 
+@pytest.mark.slow
 def test_animate_returns_a_funcanimation_small_enough_for_a_static_page():
     sim = simulate("A", X0, 10.0, K=K, u_max=5.0)
     anim = animate(sim)

@@ -277,6 +277,7 @@ def test_calls_return_plain_data_and_errors_keep_their_names():
             ns["gain"](object(), [])
 
 
+@pytest.mark.slow
 def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
     tmp_path, monkeypatch
 ):
@@ -334,6 +335,7 @@ def test_a_students_class_named_params_does_not_come_back_as_params():
             fake()
 
 
+@pytest.mark.slow
 def test_a_hanging_or_crashing_cell_costs_only_that_cell():
     cells = [
         "def first():\n    return 1\n",
@@ -352,6 +354,7 @@ def test_a_hanging_or_crashing_cell_costs_only_that_cell():
         assert (ns["first"](), ns["third"](), ns["fifth"]()) == (1, 3, 5)
 
 
+@pytest.mark.slow
 def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
     cells = [
         "import os, numpy as np\n"
@@ -385,6 +388,7 @@ def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
         assert box.restarts >= 3
 
 
+@pytest.mark.slow
 def test_a_dead_child_fails_the_rest_of_the_check_fast():
     with Sandbox(
         ["import os\ndef leave():\n    os._exit(3)\ndef fine():\n    return 1\n"],
@@ -488,6 +492,7 @@ def test_refilling_needs_spares_to_hold_the_spare():
         Sandbox(["x = 1"], refill=True)
 
 
+@pytest.mark.slow
 def test_a_check_has_a_time_budget_for_all_its_calls():
     timeouts = Timeouts(call_timeout=5.0, check_timeout=1.0)
     with Sandbox(
@@ -505,6 +510,7 @@ def test_a_check_has_a_time_budget_for_all_its_calls():
         assert box.namespace()["slow"]() == 1, "the next check has its own budget"
 
 
+@pytest.mark.slow
 def test_cells_run_as_in_jupyter_display_magics_underscore_await_and_plots():
     cells = [
         "%matplotlib inline\nimport numpy as np\nimport matplotlib.pyplot as plt\n"
@@ -540,6 +546,7 @@ def test_cells_run_as_in_jupyter_display_magics_underscore_await_and_plots():
         assert ns["after_error"] is True
 
 
+@pytest.mark.slow
 def test_the_child_imports_the_graders_own_pendlab():
     with Sandbox(
         ["import pendlab, os\ndef where():\n    return os.path.realpath(pendlab.__file__)\n"],
@@ -549,6 +556,7 @@ def test_the_child_imports_the_graders_own_pendlab():
         assert box.namespace()["where"]() == f"{confine.PENDLAB_ROOT}/pendlab/__init__.py"
 
 
+@pytest.mark.slow
 def test_a_submission_forking_3000_processes_is_stopped_and_the_next_is_graded():
     bomb = (
         "import os, time\nforked = 0\n"
