@@ -7,6 +7,10 @@ readable by other users otherwise. As an ordinary user, the command simply runs.
 
 When neither works, :func:`ordinary_user` skips with the reason — except under ``CI=true``,
 where a test that cannot run is a failure.
+
+:func:`run_as` is the general form, for tests with several accounts (an instructor and students
+sharing nbgrader's exchange): it runs a command as a named account, with directories of the
+test's own (root's private temporary directories) made reachable read-write the same way.
 """
 
 from __future__ import annotations
@@ -22,33 +26,44 @@ import pytest
 USER = "pendlab-grader"
 
 
-def _unavailable(reason: str):
+def _unavailable(reason: str, what: str = "test the grader as an ordinary user"):
     if os.environ.get("CI", "").lower() == "true":
-        pytest.fail(f"cannot test the grader as an ordinary user: {reason}")
-    pytest.skip(f"cannot test the grader as an ordinary user: {reason}")
+        pytest.fail(f"cannot {what}: {reason}")
+    pytest.skip(f"cannot {what}: {reason}")
+
+
+def account(name: str, what: str = "test the grader as an ordinary user") -> tuple[int, int]:
+    """(uid, gid) of the account `name`, a system account made with ``useradd`` if missing.
+
+    Only root can make accounts and become them; otherwise the test cannot `what` (see
+    :func:`_unavailable`).
+    """
+    if os.geteuid() != 0:
+        _unavailable(f"only root can create and become the account {name}", what)
+    try:
+        entry = pwd.getpwnam(name)
+    except KeyError:
+        useradd = shutil.which("useradd", path="/usr/sbin:/sbin:/usr/bin:/bin")
+        if useradd is None:
+            _unavailable("running as root, and there is no `useradd` to create one", what)
+        done = subprocess.run(
+            [useradd, "--system", "--no-create-home", "--shell", "/usr/sbin/nologin", name],
+            capture_output=True,
+            text=True,
+        )
+        if done.returncode != 0:
+            _unavailable(f"`useradd {name}` failed: {done.stderr.strip()}", what)
+        entry = pwd.getpwnam(name)
+    if not shutil.which("bwrap") or not shutil.which("setpriv"):
+        _unavailable("running as root needs bwrap and setpriv to become that user", what)
+    return entry.pw_uid, entry.pw_gid
 
 
 def ordinary_user() -> tuple[int, int] | None:
     """(uid, gid) of the ordinary user to run as, or None if this process is one already."""
     if os.geteuid() != 0:
         return None
-    try:
-        entry = pwd.getpwnam(USER)
-    except KeyError:
-        useradd = shutil.which("useradd", path="/usr/sbin:/sbin:/usr/bin:/bin")
-        if useradd is None:
-            _unavailable("running as root, and there is no `useradd` to create one")
-        done = subprocess.run(
-            [useradd, "--system", "--no-create-home", "--shell", "/usr/sbin/nologin", USER],
-            capture_output=True,
-            text=True,
-        )
-        if done.returncode != 0:
-            _unavailable(f"`useradd {USER}` failed: {done.stderr.strip()}")
-        entry = pwd.getpwnam(USER)
-    if not shutil.which("bwrap") or not shutil.which("setpriv"):
-        _unavailable("running as root needs bwrap and setpriv to become that user")
-    return entry.pw_uid, entry.pw_gid
+    return account(USER)
 
 
 def _hidden_ancestor(path: str) -> str | None:
@@ -61,6 +76,67 @@ def _hidden_ancestor(path: str) -> str | None:
     return None
 
 
+def _view(shared: tuple[str, ...] = ()) -> list[str]:
+    """The bwrap command line of a mount namespace like this one, in which this Python
+    installation (read-only) and the `shared` directories (read-write) are reachable."""
+    view = ["bwrap", "--dev-bind", "/", "/"]
+    covered: set[str] = set()
+    wanted = [(sys.base_prefix, False), *((path, True) for path in shared)]
+    for path, writable in wanted:
+        path = os.path.realpath(path)
+        hidden = _hidden_ancestor(path)
+        if hidden is None:
+            continue
+        # Only these paths become reachable, nothing else of `hidden`.
+        if hidden not in covered:
+            view += ["--perms", "0755", "--tmpfs", hidden]
+            covered.add(hidden)
+        parts = path[len(hidden) :].strip("/").split("/")
+        for depth in range(1, len(parts)):
+            view += ["--perms", "0755", "--dir", hidden + "/" + "/".join(parts[:depth])]
+        view += ["--bind" if writable else "--ro-bind", path, path]
+    return view
+
+
+def _become(uid: int, gid: int) -> list[str]:
+    return [
+        "setpriv",
+        f"--reuid={uid}",
+        f"--regid={gid}",
+        "--clear-groups",
+        "--inh-caps=-all",
+        "--bounding-set=-all",
+        "--no-new-privs",
+    ]
+
+
+def run_as(
+    name: str,
+    argv: list[str],
+    *,
+    cwd: str,
+    env: dict[str, str],
+    home: str,
+    shared: tuple[str, ...] = (),
+    timeout: float = 1800,
+) -> subprocess.CompletedProcess:
+    """Run `argv` as the account `name` (see :func:`account`) with HOME `home`; return the result.
+
+    `shared` are directories of the test (e.g. under root's private ``tmp_path``) that the
+    account must reach: bound read-write into its mount namespace, their own modes unchanged.
+    """
+    uid, gid = account(name)
+    env = {**env, "HOME": home, "USER": name, "LOGNAME": name}
+    return subprocess.run(
+        [*_view(shared), "--chdir", cwd, "--", *_become(uid, gid), *argv],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
 def run_as_ordinary_user(
     argv: list[str], *, cwd: str, env: dict[str, str], timeout: float = 1800
 ) -> subprocess.CompletedProcess:
@@ -70,29 +146,9 @@ def run_as_ordinary_user(
         return subprocess.run(
             argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
         )
-    uid, gid = ids
-    view = ["bwrap", "--dev-bind", "/", "/"]
-    hidden = _hidden_ancestor(sys.base_prefix)
-    if hidden is not None:
-        # Only the interpreter's installation becomes reachable, nothing else of `hidden`.
-        view += ["--perms", "0755", "--tmpfs", hidden]
-        prefix = os.path.realpath(sys.base_prefix)
-        parts = prefix[len(hidden) :].strip("/").split("/")
-        for depth in range(1, len(parts)):
-            view += ["--perms", "0755", "--dir", hidden + "/" + "/".join(parts[:depth])]
-        view += ["--ro-bind", prefix, prefix]
-    setpriv = [
-        "setpriv",
-        f"--reuid={uid}",
-        f"--regid={gid}",
-        "--clear-groups",
-        "--inh-caps=-all",
-        "--bounding-set=-all",
-        "--no-new-privs",
-    ]
     env = {**env, "HOME": cwd, "USER": USER}
     return subprocess.run(
-        [*view, "--chdir", cwd, "--", *setpriv, *argv],
+        [*_view(), "--chdir", cwd, "--", *_become(*ids), *argv],
         cwd=cwd,
         env=env,
         capture_output=True,
