@@ -72,6 +72,15 @@ sphinx:
     mathjax_path: mathjax/tex-chtml-full.js
     # The PDF's index is made by makeindex, which every TeX installation has; xindy is optional.
     latex_use_xindy: false
+    # Sphinx's fonts for xelatex (GNU FreeFont), but DejaVu Sans Mono for code: FreeMono has no
+    # modifier letters, and the docstrings write the transpose as xᵀ.
+    latex_elements:
+      fontpkg: |
+        \setmainfont{FreeSerif}[Extension=.otf, UprightFont=*, ItalicFont=*Italic,
+          BoldFont=*Bold, BoldItalicFont=*BoldItalic]
+        \setsansfont{FreeSans}[Extension=.otf, UprightFont=*, ItalicFont=*Oblique,
+          BoldFont=*Bold, BoldItalicFont=*BoldOblique]
+        \setmonofont{DejaVu Sans Mono}[Scale=MatchLowercase]
     autodoc_member_order: bysource
     autodoc_typehints: none
     napoleon_google_docstring: false

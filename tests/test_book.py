@@ -10,6 +10,7 @@ anchor that exist.
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -157,12 +158,13 @@ def test_book_has_animations_that_play_without_a_kernel(pages_in_browser):
 
 
 @pytest.mark.slow
-def test_make_pdf_typesets_the_book_without_missing_glyphs_or_references():
+def test_make_pdf_typesets_the_book_numbered_as_the_html_book(built_book):
     missing = [tool for tool in ("xelatex", "latexmk") if shutil.which(tool) is None]
     if missing:
         reason = (
             f"make pdf needs {' and '.join(missing)}: apt-get install texlive-xetex latexmk "
-            "texlive-latex-extra texlive-fonts-recommended fonts-freefont-otf lmodern"
+            "texlive-latex-extra texlive-fonts-recommended fonts-freefont-otf fonts-dejavu-core "
+            "lmodern"
         )
         if os.environ.get("CI") == "true":  # .ci/run installs them: CI must typeset the book
             pytest.fail(reason)
@@ -182,6 +184,25 @@ def test_make_pdf_typesets_the_book_without_missing_glyphs_or_references():
     log = (latex / "pendlab.log").read_text(encoding="utf-8", errors="replace")
     assert "Missing character" not in log, "a glyph of the text is missing from the PDF's fonts"
     assert "There were undefined references" not in log, "the PDF has unresolved references"
+    # The chapters are numbered as in the HTML book's navigation; the PDF starts with the
+    # sections of the landing page, which the navigation does not list.
+    toc = (latex / "pendlab.toc").read_text(encoding="utf-8", errors="replace")
+    chapters = r"\\contentsline \{chapter\}\{(?:\\numberline \{(\w+)\})?.*\{chapter\*?\.\d+\}%"
+    in_pdf = [number or None for number in re.findall(chapters, toc)]
+    in_html = html_chapter_numbers(built_book)
+    assert len(in_pdf) > len(in_html), (in_pdf, in_html)
+    assert in_pdf[-len(in_html) :] == in_html, (in_pdf, in_html)
+    assert not any(in_pdf[: -len(in_html)]), "the landing page's sections are not numbered"
+
+
+def html_chapter_numbers(built_book: Path) -> list[str | None]:
+    """The number of each chapter in the HTML book's navigation, None where it has none."""
+    nav = (built_book / "intro.html").read_text(encoding="utf-8")
+    titles = re.findall(
+        r'<li class="toctree-l1[^"]*"><a class="reference internal" href="[^"]*">([^<]*)</a>', nav
+    )
+    assert titles, "no chapter in the HTML book's navigation"
+    return [(re.match(r"(\w+)\. ", title) or [None, None])[1] for title in titles]
 
 
 def test_the_book_folder_has_the_offline_mathjax():
