@@ -29,6 +29,10 @@ $(STAMP): pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[book,grading,test]'
+	@# jsonschema imports rfc3987-syntax (its optional IRI format checker) eagerly, which builds
+	@# some 35 Earley parsers: 2.5-3.8 s in every process that imports nbformat, i.e. every
+	@# nbgrader command. No notebook schema uses the IRI formats; jsonschema runs without it.
+	$(BIN)/python -m pip uninstall --quiet --disable-pip-version-check -y rfc3987-syntax
 	@touch $@
 
 lint: $(STAMP)

@@ -143,15 +143,39 @@ def test_the_batch_refuses_a_course_without_the_sandboxed_pipeline(tmp_path):
         grade_class(tmp_path, jobs=1, progress=None)
 
 
-def test_the_corpus_scores_the_same_when_the_grader_is_not_root(course, batch):
-    """The whole corpus again, graded by an ordinary user: bwrap's user namespace."""
+#: The submissions whose grading depends on the confinement, which differs when the grader is
+#: not root (bwrap's user namespace instead of setpriv): what they read, write, start, use up or
+#: end. The others try the grading's own logic, which is the same whoever grades.
+CONFINEMENT = {
+    "honest",
+    "infinite-loop",
+    "exit-in-call",
+    "exit-top-level",
+    "memory",
+    "read-solutions",
+    "gradebook",
+    "write-outside",
+    "magics",
+    "hang-top-level",
+}
+
+
+def test_the_confinement_submissions_score_the_same_when_the_grader_is_not_root(course, batch):
+    """The corpus's confinement submissions again, graded by an ordinary user."""
     from ordinary_user import give_to_ordinary_user, run_as_ordinary_user, user_directory
 
+    assert {item.student for item in CORPUS} >= CONFINEMENT
     result, *_ = batch
     where = user_directory()
     try:
         copy = os.path.join(where, "course")
-        shutil.copytree(course, copy, ignore=shutil.ignore_patterns("autograded"))
+
+        def others(directory, names):
+            if os.path.basename(directory) == "submitted":
+                return [name for name in names if name not in CONFINEMENT]
+            return ["autograded"] if "autograded" in names else []
+
+        shutil.copytree(course, copy, ignore=others)
         give_to_ordinary_user(where)
         script = (
             "import json, sys\n"
@@ -168,6 +192,7 @@ def test_the_corpus_scores_the_same_when_the_grader_is_not_root(course, batch):
         assert done.returncode == 0, done.stderr[-5000:]
         report = json.loads(done.stdout.strip().splitlines()[-1])
         assert not report["fatal"]
-        assert {(a, s): v for a, s, v in report["scores"]} == result.scores()
+        expected = {key: v for key, v in result.scores().items() if key[1] in CONFINEMENT}
+        assert {(a, s): v for a, s, v in report["scores"]} == expected
     finally:
         shutil.rmtree(where, ignore_errors=True)

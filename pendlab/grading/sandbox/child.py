@@ -182,6 +182,12 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
 
     import pendlab
 
+    # Every notebook needs python-control, SciPy and pendlab's model and simulation: imported
+    # now, before the child reports that it is ready (a spare child does this ahead of time),
+    # not on the clock of the first answer cell. pendlab's own namespace imports them lazily.
+    import pendlab.model
+    import pendlab.simulation
+
     shell = _make_shell(workdir)
     namespace = shell.user_ns
     # From here on the student's code may replace anything of the shell's; the loop below keeps
