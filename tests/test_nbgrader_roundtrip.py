@@ -457,7 +457,8 @@ def test_feedback_is_html_with_the_scores_and_the_check_messages(course):
                 f"{by_hand:.1f} points to be graded by hand"
             ) in html
             assert f"to be graded by hand, {by_hand:.1f} points" in html
-            assert f"Score: 0.0 / {by_hand:.1f}" not in html
+            assert "Written response</a> (to be graded by hand" in html
+            assert "Written response</a> (Score:" not in html
         else:
             assert f"Score: {total:.1f} / {max_points(assignment):.1f}" in html
     wrong_sign = course / "feedback" / "wrong-sign" / "02-state-feedback" / "02-state-feedback.html"

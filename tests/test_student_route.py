@@ -11,6 +11,7 @@ where the student has to write something.
 
 from __future__ import annotations
 
+import json
 import os
 import shlex
 import shutil
@@ -166,22 +167,51 @@ def test_the_third_command_starts_jupyter_lab(student):
         server.wait(timeout=30)
 
 
-def run_notebook(student: Path, source: Path, tmp_path: Path, *, allow_errors: bool):
-    """Execute a copy of the notebook `source` with the student environment's own Jupyter."""
-    folder = tmp_path / source.parent.name
-    shutil.copytree(source.parent, folder)
-    args = ["jupyter", "nbconvert", "--to", "notebook", "--execute", "--inplace"]
-    args += ["--ExecutePreprocessor.timeout=300", source.name]
-    if allow_errors:
-        args.append("--allow-errors")
-    done = in_student_env(student, *args, cwd=folder)
-    assert done.returncode == 0, f"{source.name}:\n{done.stderr[-4000:]}"
-    return read(folder / source.name)
+#: Run in the student's environment: execute each notebook of a list as Jupyter does, with that
+#: environment's nbclient and kernel. One process for all of them: every start of a Jupyter tool
+#: there imports jsonschema's format checkers again, seconds each.
+RUNNER = """
+import json, sys
+import nbformat
+from nbclient import NotebookClient
+
+for path, allow_errors in json.loads(sys.argv[1]):
+    nb = nbformat.read(path, as_version=4)
+    folder = path.rsplit("/", 1)[0]
+    client = NotebookClient(nb, timeout=300, kernel_name="python3", allow_errors=allow_errors,
+                            resources={"metadata": {"path": folder}})
+    try:
+        client.execute()
+    except Exception as error:  # the notebook's test reads what ran and says what failed
+        print(f"{path}: {type(error).__name__}: {error}", file=sys.stderr)
+    nbformat.write(nb, path)
+"""
+
+
+@pytest.fixture(scope="module")
+def executed(student, tmp_path_factory) -> dict[tuple[str, str], object]:
+    """Every solution and every blank release, run in the student's environment: by kind, id."""
+    work = tmp_path_factory.mktemp("notebooks")
+    runs, where = [], {}
+    for kind, directory, allow_errors in (
+        ("solution", SOLUTIONS, False),
+        ("blank", EXERCISES, True),
+    ):
+        for assignment in ASSIGNMENTS:
+            source = notebook_path(directory, assignment)
+            folder = work / kind / assignment
+            shutil.copytree(source.parent, folder)
+            runs.append((str(folder / source.name), allow_errors))
+            where[kind, assignment] = folder / source.name
+    done = in_student_env(student, "python", "-c", RUNNER, json.dumps(runs), cwd=work, timeout=3600)
+    assert done.returncode == 0, done.stderr[-4000:]
+    return {key: read(path) for key, path in where.items()}
 
 
 @pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
-def test_a_solution_runs_with_every_self_check_passing(student, assignment, tmp_path):
-    nb = run_notebook(student, notebook_path(SOLUTIONS, assignment), tmp_path, allow_errors=False)
+def test_a_solution_runs_with_every_self_check_passing(executed, assignment):
+    nb = executed["solution", assignment]
+    assert not cell_errors(nb), [(ename, evalue) for _, ename, evalue in cell_errors(nb)]
     for cell in nbgrader_cells(nb, grade=True, solution=False):
         printed = "".join(o.get("text", "") for o in cell.outputs if o.output_type == "stream")
         # The source cell runs the visible and the hidden check: each prints a tick.
@@ -198,8 +228,8 @@ def _role(cell) -> str:
 
 
 @pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
-def test_a_blank_release_fails_only_in_answers_and_self_checks(student, assignment, tmp_path):
-    nb = run_notebook(student, notebook_path(EXERCISES, assignment), tmp_path, allow_errors=True)
+def test_a_blank_release_fails_only_in_answers_and_self_checks(executed, assignment):
+    nb = executed["blank", assignment]
     tests_failed = 0
     for cell, ename, evalue in cell_errors(nb):
         role = _role(cell)
