@@ -385,7 +385,25 @@ def test_a_hang_a_crash_or_a_garbled_channel_costs_only_the_call_in_progress():
             assert type(raised.value).__name__ == ename, (name, raised.value)
         box.ensure_alive()
         assert box.namespace()["fine"](41) == 42
-        assert box.restarts >= 3
+        # Every one of them costs its child, a MemoryError too: a child left at its memory
+        # limit, holding what the code took, would fail the next check for it.
+        assert box.restarts == 5
+
+
+@pytest.mark.slow
+def test_a_cell_that_runs_out_of_memory_is_lost_and_leaves_the_memory_to_the_checks():
+    cells = [
+        "import numpy as np\nhoard = []\ndef fine():\n    return 1\n",
+        "while True:\n    hoard.append(np.ones(1 << 24))\n",
+        "def big():\n    return float(np.ones(1 << 26).sum())  # 512 MiB\n",
+    ]
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
+        assert box.cell_results[1].error["ename"] == "MemoryError"
+        ns = box.namespace()
+        assert ns["fine"]() == 1
+        # The hoard went with the child that held it: the next cells and checks have room.
+        assert ns["big"]() == float(1 << 26)
+        assert ns["hoard"] == []
 
 
 @pytest.mark.slow

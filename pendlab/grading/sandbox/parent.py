@@ -221,16 +221,25 @@ class Sandbox:
             except ChildDied as dead:
                 # The cell crashed or hung the child: it alone is lost, the others are replayed.
                 self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
-                self._skip.add(index)
-                self._kill()
-                self._spawn()
-                for earlier in range(index):
-                    if earlier not in self._skip:
-                        self._replay(earlier)
+                self._lose(index)
                 continue
+            error = clean_error(reply.get("error"))
             self.cell_results[index] = CellResult(
-                outputs=clean_outputs(reply.get("outputs")), error=clean_error(reply.get("error"))
+                outputs=clean_outputs(reply.get("outputs")), error=error
             )
+            if (error or {}).get("ename") == "MemoryError":
+                # The child lives on at its memory limit, holding what the cell took, and would
+                # fail every check for it: the cell is lost as if it had crashed the child.
+                self._lose(index)
+
+    def _lose(self, index: int) -> None:
+        """Leave cell `index` out: a fresh child with the cells before it that were kept."""
+        self._skip.add(index)
+        self._kill()
+        self._spawn()
+        for earlier in range(index):
+            if earlier not in self._skip:
+                self._replay(earlier)
 
     def _exec(self, index: int) -> dict:
         return {
@@ -332,6 +341,11 @@ class Sandbox:
         reply = self._call_request(payload, name)
         if reply.get("error") is not None:
             error = clean_error(reply["error"]) or {}
+            if error.get("ename") == "MemoryError":
+                # The child lives on at its memory limit, holding what the student's code took:
+                # every later call would fail for that, so the next check gets a fresh child.
+                self._dead = "it ran out of memory"
+                self._kill()
             raise student_error(error.get("ename", "Error"))(error.get("evalue", ""))
         handle = reply.get("handle")
         if handle is not None and (_rules or {}).get("returns") == "function":
