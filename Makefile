@@ -22,6 +22,7 @@ help:
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
+	@echo "make grade-parallel SCHEDULER=tcp://host:8786   ... or on a Dask cluster"
 	@echo "make feedback [ASSIGNMENTS=...]   make the feedback pages again (after grading by hand)"
 	@echo "make export [LMS=course|canvas|moodle]   the grades as grades.csv, or for Canvas or Moodle"
 
@@ -86,7 +87,8 @@ grade: $(STAMP)
 # Autograde what is in submitted/ with a worker per core, a progress line per submission and a
 # summary; the same sandboxed pipeline as `nbgrader autograde`.
 grade-parallel: $(STAMP)
-	$(BIN)/python -m pendlab.grading.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS))
+	$(BIN)/python -m pendlab.grading.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS)) \
+		$(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 # The feedback pages, made again from the gradebook: after grading by hand, the cells that said
 # "to be graded by hand" show their points. --force replaces the pages made before.

@@ -11,6 +11,8 @@ import io
 import json
 import os
 import shutil
+import signal
+import socket
 import sqlite3
 import sys
 
@@ -196,3 +198,109 @@ def test_the_confinement_submissions_score_the_same_when_the_grader_is_not_root(
         assert {(a, s): v for a, s, v in report["scores"]} == expected
     finally:
         shutil.rmtree(where, ignore_errors=True)
+
+
+@pytest.fixture(scope="module")
+def dask_cluster():
+    """A Dask cluster on this machine: a scheduler and 2 worker processes of one thread."""
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster, set_as_default=False) as client,
+    ):
+        yield cluster, client
+
+
+def _corpus_copy(course, where):
+    shutil.copytree(course, where, ignore=shutil.ignore_patterns("autograded", "feedback"))
+    return where
+
+
+def test_a_dask_cluster_grades_the_corpus_as_the_local_batch_though_a_worker_dies(
+    course, batch, dask_cluster, tmp_path
+):
+    cluster, client = dask_cluster
+    copy = _corpus_copy(course, tmp_path / "course")
+    progress = _LineWatcher(after=3, then=lambda: _kill_a_worker(client))
+    result = grade_class(
+        copy, [PLACE, MODEL], scheduler=cluster.scheduler_address, progress=progress
+    )
+    local, *_ = batch
+    assert progress.fired, "no worker was killed during the batch"
+    assert not result.fatal
+    assert result.scores() == local.scores()
+    assert "on the Dask cluster at" in progress.text
+    # The killed worker's submission ran again elsewhere: still one row per submission.
+    with sqlite3.connect(copy / "gradebook.db") as db:
+        rows = db.execute(
+            "SELECT assignment.name, student.id, COUNT(*) FROM submitted_assignment "
+            "JOIN assignment ON assignment.id = submitted_assignment.assignment_id "
+            "JOIN student ON student.id = submitted_assignment.student_id "
+            "GROUP BY assignment.name, student.id"
+        ).fetchall()
+    assert rows
+    assert all(count == 1 for *_, count in rows), rows
+
+
+def test_a_cluster_with_another_pendlab_is_refused_before_anything_is_graded(
+    course, dask_cluster, tmp_path
+):
+    cluster, client = dask_cluster
+    copy = _corpus_copy(course, tmp_path / "course")
+    before = (copy / "gradebook.db").read_bytes()
+    client.run(_pretend_another_pendlab)
+    try:
+        progress = io.StringIO()
+        result = grade_class(copy, [PLACE], scheduler=cluster.scheduler_address, progress=progress)
+    finally:
+        client.restart()  # fresh worker processes, with their own pendlab again
+    assert "has pendlab 0.0.0-other (source 0000000000000000)" in result.fatal
+    assert "install the same pendlab on every worker" in result.fatal
+    assert result.graded == []
+    assert (copy / "gradebook.db").read_bytes() == before
+
+
+def test_an_unreachable_scheduler_stops_the_batch_with_a_message(course, tmp_path):
+    pytest.importorskip("distributed")
+    copy = _corpus_copy(course, tmp_path / "course")
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]  # nothing listens here once the socket is closed
+    result = grade_class(copy, [PLACE], scheduler=f"tcp://127.0.0.1:{port}", progress=None)
+    assert result.fatal.startswith(f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}")
+    assert result.graded == []
+
+
+def _pretend_another_pendlab():
+    from pendlab.grading import cluster
+
+    cluster.fingerprint = lambda: {"version": "0.0.0-other", "digest": "0" * 16}
+
+
+def _kill_a_worker(client):
+    pids = client.run(os.getpid)
+    os.kill(next(iter(pids.values())), signal.SIGKILL)
+
+
+class _LineWatcher(io.StringIO):
+    """A progress stream that calls `then` once `after` submissions' lines have been written."""
+
+    def __init__(self, *, after: int, then):
+        super().__init__()
+        self.after, self.then, self.fired = after, then, False
+
+    def write(self, text: str) -> int:
+        written = super().write(text)
+        if (
+            not self.fired
+            and self.getvalue().count(" ok") + self.getvalue().count(" FAILED") >= self.after
+        ):
+            self.fired = True
+            self.then()
+        return written
+
+    @property
+    def text(self) -> str:
+        return self.getvalue()

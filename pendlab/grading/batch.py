@@ -17,6 +17,9 @@ submission has a row in the gradebook: one that nbgrader could not grade at all 
 not a notebook, no notebook) is recorded with zero points, so the export lists it.
 
 If the sandbox cannot be set up, the batch stops: nothing runs unconfined.
+
+With ``--scheduler ADDRESS`` the submissions are graded on a Dask cluster instead, one task
+each (:mod:`pendlab.grading.cluster`); the progress lines and the summary are the same.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from .cluster import ClusterError
 
 __all__ = ["BatchResult", "Graded", "grade_class", "main"]
 
@@ -212,6 +217,7 @@ def grade_class(
     *,
     students: list[str] | None = None,
     jobs: int | None = None,
+    scheduler: str | None = None,
     progress=sys.stderr,
 ) -> BatchResult:
     """Autograde every submission of ``assignments`` (default: all) in parallel.
@@ -223,7 +229,10 @@ def grade_class(
     assignments, students : list of str, optional
         Restrict the batch to these; default everything under ``submitted/``.
     jobs : int, optional
-        Worker processes; default the number of cores.
+        Worker processes; default the number of cores. Not used with `scheduler`.
+    scheduler : str, optional
+        The address of a Dask scheduler (``tcp://host:8786``): grade there, one task per
+        submission (:mod:`pendlab.grading.cluster`). By default, a pool of processes here.
     progress : file or None
         Where the progress lines and the summary go.
 
@@ -262,34 +271,41 @@ def grade_class(
         if progress is not None:
             print(text, file=progress, flush=True)
 
-    say(f"grading {len(pairs)} submissions with {jobs} worker{'s' if jobs > 1 else ''}")
-    context = multiprocessing.get_context("spawn")
     outcomes: dict[tuple[str, str], Graded] = {}
-    with ProcessPoolExecutor(
-        max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(str(course),)
-    ) as pool:
-        pending = {pool.submit(_grade_one, *pair): pair for pair in pairs}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                pair = pending.pop(future)
-                try:
-                    ok, seconds, message, score = future.result()
-                except Exception as error:  # a worker died: this submission alone is lost
-                    ok, seconds, message = False, 0.0, f"grading process failed: {error}"
-                    score = ""
-                outcome = Graded(*pair, ok=ok, seconds=seconds, message=message or notes[pair])
-                outcomes[pair] = outcome
-                if "SandboxUnavailable" in message:
-                    result.fatal = message
-                    for other in pending:
-                        other.cancel()
-                    pending = {}
-                status = (f"ok, {score}" if score else "ok") if ok else f"FAILED {message}"
-                say(
-                    f"[{len(outcomes):>3}/{len(pairs)}] {pair[0]} {pair[1]}: {status} "
-                    f"({seconds:.1f} s)"
-                )
+    if scheduler is None:
+        say(f"grading {len(pairs)} submissions with {jobs} worker{'s' if jobs > 1 else ''}")
+        finished = _grade_locally(course, pairs, jobs)
+    else:
+        from .cluster import connect, grade_on_cluster
+
+        try:
+            client, result.jobs = connect(scheduler, course)
+        except ClusterError as error:
+            return _stopped(result, error, started, say, outcomes)
+        say(
+            f"grading {len(pairs)} submissions on the Dask cluster at {scheduler} "
+            f"({result.jobs} workers)"
+        )
+        finished = grade_on_cluster(client, course, pairs)
+    try:
+        for pair, done in finished:
+            if isinstance(done, BaseException):  # a worker died: this submission alone is lost
+                ok, seconds, message, score = False, 0.0, f"grading process failed: {done}", ""
+            else:
+                ok, seconds, message, score = done
+            outcome = Graded(*pair, ok=ok, seconds=seconds, message=message or notes[pair])
+            outcomes[pair] = outcome
+            status = (f"ok, {score}" if score else "ok") if ok else f"FAILED {message}"
+            say(
+                f"[{len(outcomes):>3}/{len(pairs)}] {pair[0]} {pair[1]}: {status} ({seconds:.1f} s)"
+            )
+            if "SandboxUnavailable" in message:
+                result.fatal = message
+                break
+    except ClusterError as error:  # the cluster's scheduler went away
+        return _stopped(result, error, started, say, outcomes)
+    finally:
+        finished.close()
     if result.fatal:
         result.seconds = time.monotonic() - started
         say(f"STOPPED: the sandbox is unavailable, nothing was graded unconfined\n{result.fatal}")
@@ -301,6 +317,40 @@ def grade_class(
     result.seconds = time.monotonic() - started
     say(summary(result))
     return result
+
+
+def _stopped(result: BatchResult, error: Exception, started: float, say, outcomes) -> BatchResult:
+    """The batch stopped by its cluster: what was graded, and why the rest was not."""
+    result.fatal = str(error)
+    result.seconds = time.monotonic() - started
+    say(f"STOPPED: {error}")
+    result.graded = list(outcomes.values())
+    return result
+
+
+def _grade_locally(course: Path, pairs: list[tuple[str, str]], jobs: int):
+    """Grade `pairs` in a pool of `jobs` processes here; yield (pair, outcome) as each is done.
+
+    Closing the generator cancels the submissions not yet started.
+    """
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=_start_worker, initargs=(str(course),)
+    ) as pool:
+        pending = {pool.submit(_grade_one, *pair): pair for pair in pairs}
+        try:
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    pair = pending.pop(future)
+                    try:
+                        outcome = future.result()
+                    except Exception as error:
+                        outcome = error
+                    yield pair, outcome
+        finally:
+            for future in pending:
+                future.cancel()
 
 
 def summary(result: BatchResult) -> str:
@@ -331,9 +381,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--student", action="append", dest="students", help="only this student")
     parser.add_argument("--jobs", "-j", type=int, default=None, help="worker processes")
     parser.add_argument("--course", default=".", help="the course directory")
+    parser.add_argument(
+        "--scheduler", help="grade on the Dask cluster of this scheduler (tcp://host:8786)"
+    )
     args = parser.parse_args(argv)
     result = grade_class(
-        args.course, args.assignments or None, students=args.students, jobs=args.jobs
+        args.course,
+        args.assignments or None,
+        students=args.students,
+        jobs=args.jobs,
+        scheduler=args.scheduler,
     )
     return 2 if result.fatal else 0
 
