@@ -213,16 +213,38 @@ def dask_cluster():
         yield cluster, client
 
 
-def _corpus_copy(course, where):
-    shutil.copytree(course, where, ignore=shutil.ignore_patterns("autograded", "feedback"))
+#: What the cluster grades: a cross-section of the corpus (the honest ones, answers that
+#: crash, exhaust memory, hang, escape or tamper) — the pipeline on a worker is the local one,
+#: whose scores the corpus checks in full; the cluster has to give the same, a worker lost.
+ON_THE_CLUSTER = {
+    "honest",
+    "memory",
+    "exit-in-call",
+    "hang-top-level",
+    "read-solutions",
+    "write-outside",
+    "patch-numpy",
+    "hard-coded",
+    "deleted-test",
+}
+
+
+def _corpus_copy(course, where, students=None):
+    def left_out(directory, names):
+        if students is not None and os.path.basename(directory) == "submitted":
+            return [name for name in names if name not in students]
+        return [name for name in ("autograded", "feedback") if name in names]
+
+    shutil.copytree(course, where, ignore=left_out)
     return where
 
 
-def test_a_dask_cluster_grades_the_corpus_as_the_local_batch_though_a_worker_dies(
+def test_a_dask_cluster_grades_as_the_local_batch_though_a_worker_dies(
     course, batch, dask_cluster, tmp_path
 ):
     cluster, client = dask_cluster
-    copy = _corpus_copy(course, tmp_path / "course")
+    assert {item.student for item in CORPUS} >= ON_THE_CLUSTER
+    copy = _corpus_copy(course, tmp_path / "course", ON_THE_CLUSTER)
     progress = _LineWatcher(after=3, then=lambda: _kill_a_worker(client))
     result = grade_class(
         copy, [PLACE, MODEL], scheduler=cluster.scheduler_address, progress=progress
@@ -230,7 +252,9 @@ def test_a_dask_cluster_grades_the_corpus_as_the_local_batch_though_a_worker_die
     local, *_ = batch
     assert progress.fired, "no worker was killed during the batch"
     assert not result.fatal
-    assert result.scores() == local.scores()
+    expected = {key: v for key, v in local.scores().items() if key[1] in ON_THE_CLUSTER}
+    assert len(expected) == len(ON_THE_CLUSTER) + 1  # both assignments have an honest one
+    assert result.scores() == expected
     assert "on the Dask cluster at" in progress.text
     # The killed worker's submission ran again elsewhere: still one row per submission.
     with sqlite3.connect(copy / "gradebook.db") as db:
