@@ -18,9 +18,11 @@ import sys
 
 import nbformat
 import pytest
+import sqlalchemy
 from corpus import submissions
 from corpus.submissions import CORPUS, MODEL, PLACE
 from nbgrader_helpers import ROOT, nbgrader
+from postgres_server import postgres_server
 
 from pendlab.grading import checks_for
 from pendlab.grading.batch import grade_class
@@ -239,12 +241,40 @@ def _corpus_copy(course, where, students=None):
     return where
 
 
-def test_a_dask_cluster_grades_as_the_local_batch_though_a_worker_dies(
-    course, batch, dask_cluster, tmp_path
+@pytest.fixture(scope="module")
+def postgres_url():
+    with postgres_server() as url:
+        yield url
+
+
+def _rows_per_submission(db_url: str) -> list[tuple[str, str, int]]:
+    engine = sqlalchemy.create_engine(db_url)
+    try:
+        with engine.connect() as db:
+            return db.execute(
+                sqlalchemy.text(
+                    "SELECT assignment.name, student.id, COUNT(*) FROM submitted_assignment "
+                    "JOIN assignment ON assignment.id = submitted_assignment.assignment_id "
+                    "JOIN student ON student.id = submitted_assignment.student_id "
+                    "GROUP BY assignment.name, student.id"
+                )
+            ).fetchall()
+    finally:
+        engine.dispose()
+
+
+def test_a_dask_cluster_records_into_postgresql_as_the_local_batch_though_a_worker_dies(
+    course, batch, dask_cluster, postgres_url, tmp_path
 ):
+    """Both workers record straight into one PostgreSQL gradebook while a worker is killed."""
     cluster, client = dask_cluster
     assert {item.student for item in CORPUS} >= ON_THE_CLUSTER
     copy = _corpus_copy(course, tmp_path / "course", ON_THE_CLUSTER)
+    (copy / "gradebook.db").unlink()
+    with open(copy / "nbgrader_config.py", "a") as config:
+        config.write(f"\nc.CourseDirectory.db_url = {postgres_url!r}\n")
+    for assignment in (PLACE, MODEL):  # the new gradebook learns the assignments' cells
+        nbgrader(copy, "generate_assignment", assignment, "--force")
     progress = _LineWatcher(after=3, then=lambda: _kill_a_worker(client))
     result = grade_class(
         copy, [PLACE, MODEL], scheduler=cluster.scheduler_address, progress=progress
@@ -256,15 +286,10 @@ def test_a_dask_cluster_grades_as_the_local_batch_though_a_worker_dies(
     assert len(expected) == len(ON_THE_CLUSTER) + 1  # both assignments have an honest one
     assert result.scores() == expected
     assert "on the Dask cluster at" in progress.text
+    assert not (copy / "gradebook.db").exists()
     # The killed worker's submission ran again elsewhere: still one row per submission.
-    with sqlite3.connect(copy / "gradebook.db") as db:
-        rows = db.execute(
-            "SELECT assignment.name, student.id, COUNT(*) FROM submitted_assignment "
-            "JOIN assignment ON assignment.id = submitted_assignment.assignment_id "
-            "JOIN student ON student.id = submitted_assignment.student_id "
-            "GROUP BY assignment.name, student.id"
-        ).fetchall()
-    assert rows
+    rows = _rows_per_submission(postgres_url)
+    assert {(name, student) for name, student, _ in rows} == set(expected)
     assert all(count == 1 for *_, count in rows), rows
 
 

@@ -278,6 +278,15 @@ class SandboxedGrade(NbGraderPreprocessor):
         db_url = resources["nbgrader"].get("db_url", "")
         if db_url.startswith("sqlite:///"):
             paths.append(db_url[len("sqlite:///") :])
+        elif db_url.startswith("postgresql"):
+            # A server on this machine, reached through its socket's directory (the child has
+            # no network at all).
+            from sqlalchemy.engine import make_url
+
+            url = make_url(db_url)
+            for host in (url.host, url.query.get("host")):
+                if isinstance(host, str) and host.startswith("/"):
+                    paths.append(host)
         return [os.path.abspath(p) for p in paths]
 
     def preprocess(

@@ -211,6 +211,19 @@ def _record(course: Path, config, outcomes: list[Graded]) -> None:
         os.chdir(cwd)
 
 
+def _open_gradebook(db_url: str, students: set[str]) -> None:
+    """Make the gradebook's tables and every student's row before any worker writes to it.
+
+    With PostgreSQL the workers record at the same time: two first submissions of one student
+    would otherwise both insert that student, and two first connections both create the tables.
+    """
+    from nbgrader.api import Gradebook
+
+    with Gradebook(db_url) as gb:
+        for student in sorted(students):
+            gb.update_or_create_student(student)
+
+
 def grade_class(
     course: str | os.PathLike = ".",
     assignments: list[str] | None = None,
@@ -259,6 +272,7 @@ def grade_class(
     os.chdir(course)
     try:
         coursedir = CourseDirectory(config=config)
+        db_url = coursedir.db_url
     finally:
         os.chdir(cwd)
     jobs = jobs or os.cpu_count() or 1
@@ -273,15 +287,17 @@ def grade_class(
 
     outcomes: dict[tuple[str, str], Graded] = {}
     if scheduler is None:
+        _open_gradebook(db_url, {student for _, student in pairs})
         say(f"grading {len(pairs)} submissions with {jobs} worker{'s' if jobs > 1 else ''}")
         finished = _grade_locally(course, pairs, jobs)
     else:
         from .cluster import connect, grade_on_cluster
 
         try:
-            client, result.jobs = connect(scheduler, course)
+            client, result.jobs = connect(scheduler, course, db_url)
         except ClusterError as error:
             return _stopped(result, error, started, say, outcomes)
+        _open_gradebook(db_url, {student for _, student in pairs})
         say(
             f"grading {len(pairs)} submissions on the Dask cluster at {scheduler} "
             f"({result.jobs} workers)"

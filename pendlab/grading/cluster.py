@@ -14,6 +14,11 @@ What the workers must have:
 - the same pendlab: :func:`check_workers` compares each worker's pendlab — its version and a
   digest of its source — with the batch's and refuses the cluster, naming the workers that
   differ, before anything is graded;
+- a gradebook they can all write to: a PostgreSQL database named by ``CourseDirectory.db_url``
+  (``postgresql+psycopg://user@host/db``), where every worker records its submissions directly
+  and at the same time. A SQLite gradebook works only with workers on the batch's own machine,
+  which take turns writing the file (as the local batch's processes do); workers on other
+  machines are refused, since SQLite's locking does not hold over a network file system;
 - bubblewrap, as for the local batch (a worker where the sandbox cannot be set up stops the
   batch: nothing runs unconfined).
 
@@ -32,6 +37,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import os
+import socket
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -59,11 +65,13 @@ def fingerprint() -> dict[str, str]:
 def _worker_report(course: str) -> dict[str, str | bool]:
     """What a worker reports at the start: its pendlab, and whether it sees the course."""
     seen = os.path.isfile(os.path.join(course, "nbgrader_config.py"))
-    return {**fingerprint(), "sees_course": seen}
+    return {**fingerprint(), "sees_course": seen, "host": socket.gethostname()}
 
 
-def check_workers(client, course: str | os.PathLike) -> int:
+def check_workers(client, course: str | os.PathLike, db_url: str = "") -> int:
     """Refuse a cluster whose workers cannot grade `course` as this process would.
+
+    `db_url` is the course's gradebook: a SQLite one refuses workers on other machines.
 
     Returns
     -------
@@ -74,8 +82,8 @@ def check_workers(client, course: str | os.PathLike) -> int:
     ------
     ClusterError
         If the cluster has no workers, a worker does not see the course directory at the same
-        path, or a worker's pendlab is not this one (another version, or the same version with
-        other source).
+        path, a worker's pendlab is not this one (another version, or the same version with
+        other source), or the gradebook is SQLite and a worker runs on another machine.
     """
     course = str(Path(course).resolve())
     reports = client.run(_worker_report, course)
@@ -90,6 +98,12 @@ def check_workers(client, course: str | os.PathLike) -> int:
         if not report["sees_course"]:
             problems.append(
                 f"{worker} does not see the course at {course} (share it at the same path)"
+            )
+        if db_url.startswith("sqlite") and report["host"] != socket.gethostname():
+            problems.append(
+                f"{worker} runs on {report['host']}, and the gradebook is SQLite ({db_url}), "
+                "which workers on other machines cannot share: set c.CourseDirectory.db_url "
+                "in nbgrader_config.py to a PostgreSQL database"
             )
         theirs = {key: report[key] for key in ours}
         if theirs != ours:
@@ -123,8 +137,10 @@ def _grade_on_worker(course: str, assignment: str, student: str):
         return batch._grade_one(assignment, student)
 
 
-def connect(scheduler: str, course: str | os.PathLike):
+def connect(scheduler: str, course: str | os.PathLike, db_url: str = ""):
     """A Dask client of the scheduler at `scheduler` whose workers can grade `course`.
+
+    `db_url` is the course's gradebook (see :func:`check_workers`).
 
     Returns
     -------
@@ -143,7 +159,7 @@ def connect(scheduler: str, course: str | os.PathLike):
     except (OSError, TimeoutError) as error:
         raise ClusterError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
     try:
-        return client, check_workers(client, course)
+        return client, check_workers(client, course, db_url)
     except BaseException:
         client.close()
         raise
