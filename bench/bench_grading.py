@@ -6,8 +6,11 @@
    nbgrader's own cost of running the notebook in a kernel, notebook by notebook. Goals: ratio
    ≤ 1.5 in all; one exercise-8 submission (whose controller the grader runs for 5 × 20 s at
    100 Hz) in at most 10 s.
-2. A class graded by ``pendlab.grading.batch`` with one worker and with one per core, from the
-   same submissions. Goal on 2 cores: ≥ 1.6× faster, with the same scores.
+2. A class graded three ways from the same submissions: one ``nbgrader autograde`` process per
+   submission (how the batch first worked), and ``pendlab.grading.batch`` with one worker and
+   with one per core (nbgrader's API in each worker process, children forked from a template
+   that has imported the course). Goals: one worker ≥ 3× faster than a process per
+   submission; on 2 cores ≥ 1.6× faster than one worker; the same scores all three ways.
 
 Run: ``python bench/bench_grading.py [--students N] [--repeat R] [--assignments ID ...]
 [--no-class]`` (``make bench`` runs it all).
@@ -170,7 +173,28 @@ def one_student(tmp: Path, repeat: int) -> None:
         )
 
 
+def one_process_per_submission(course: Path) -> tuple[float, dict[tuple[str, str], float]]:
+    """The batch as it was first written: one ``nbgrader autograde`` process per submission."""
+    from nbgrader.api import Gradebook
+
+    started = time.perf_counter()
+    for student in sorted(p.name for p in (course / "submitted").iterdir()):
+        for assignment in assignments():
+            nbgrader(course, "autograde", assignment, "--student", student, "--force")
+    seconds = time.perf_counter() - started
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gb:
+        scores = {
+            (a, s.student.id): float(s.score)
+            for a in assignments()
+            for s in gb.find_assignment(a).submissions
+        }
+    return seconds, scores
+
+
 def class_batch(tmp: Path, students: int) -> None:
+    """The class three ways, on one machine: a process per submission, the batch on 1 and on
+    every core. The goals: the batch on one worker ≥ 3× faster than a process per submission,
+    and on 2 cores ≥ 1.6× faster than on one, all with the same scores."""
     from pendlab.grading.batch import grade_class
 
     course = make_course(tmp / "class", plain=False)
@@ -182,22 +206,48 @@ def class_batch(tmp: Path, students: int) -> None:
                 assignment,
                 honest(course, assignment, wrong=index % 3 == 1),
             )
+    notebooks = students * len(assignments())
+    shutil.rmtree(course / "autograded", ignore_errors=True)
+    separate, separate_scores = one_process_per_submission(course)
     results = {}
     for jobs in (1, os.cpu_count() or 1):
         shutil.rmtree(course / "autograded", ignore_errors=True)
         results[jobs] = grade_class(course, jobs=jobs, progress=None)
     one, many = results[1], results[max(results)]
-    same = one.scores() == many.scores()
-    print(f"a class of {students} students × {len(assignments())} assignments:")
+    same = separate_scores == one.scores() == many.scores()
+    print(
+        f"a class of {students} students × {len(assignments())} assignments "
+        f"({notebooks} notebooks):"
+    )
+    print(
+        f"  one `nbgrader autograde` per submission: {separate:6.1f} s, "
+        f"{separate / notebooks:5.2f} s a notebook"
+    )
     for jobs, result in results.items():
+        inside = sum(g.sandbox_seconds for g in result.graded)
+        per_worker = result.seconds * jobs / notebooks
+        overhead = (result.seconds * jobs - inside) / notebooks
         print(
-            f"  {jobs} worker{'s' if jobs > 1 else ' '}: {result.seconds:6.1f} s, "
-            f"graded {len(result.graded) - len(result.failed)}, failed {len(result.failed)}"
+            f"  the batch, {jobs} worker{'s' if jobs > 1 else ' '}: {result.seconds:6.1f} s, "
+            f"{per_worker:5.2f} s a notebook per worker, of which {overhead:4.2f} s outside "
+            f"the sandbox's cells and checks; graded {len(result.graded) - len(result.failed)}, "
+            f"failed {len(result.failed)}"
         )
+    print(
+        f"  one worker against a process per submission: {separate / one.seconds:.2f}× (goal ≥ 3)"
+    )
     print(f"  speed-up {one.seconds / many.seconds:.2f}× on {max(results)} cores (goal ≥ 1.6 on 2)")
+    by_assignment = {}
+    for graded in one.graded:
+        by_assignment.setdefault(graded.assignment, []).append(graded)
+    print("  one worker, seconds a notebook by assignment (all / in the sandbox):")
+    for assignment, rows in sorted(by_assignment.items()):
+        total = sum(g.seconds for g in rows) / len(rows)
+        inside = sum(g.sandbox_seconds for g in rows) / len(rows)
+        print(f"    {assignment:26s} {total:5.2f} / {inside:5.2f}")
     print(f"  same scores: {same}")
     if not same:
-        raise SystemExit("the parallel batch gave different scores")
+        raise SystemExit("the three ways gave different scores")
 
 
 def main() -> None:

@@ -632,7 +632,8 @@ def user_dir():
 
 @pytest.mark.slow
 def test_the_sandbox_holds_the_same_for_a_grader_that_is_not_root(user_dir):
-    """This file's tests again, with the grader an ordinary user (bwrap's user namespace)."""
+    """This file's tests and the forked children's again, with the grader an ordinary user
+    (bwrap's user namespace)."""
     from ordinary_user import run_as_ordinary_user
 
     work = user_dir
@@ -657,6 +658,7 @@ def test_the_sandbox_holds_the_same_for_a_grader_that_is_not_root(user_dir):
             "-c",
             os.path.join(os.path.dirname(here), "pyproject.toml"),
             os.path.join(here, "test_sandbox.py"),
+            os.path.join(here, "test_forkserver.py"),
         ],
         cwd=str(work),
         env=env,

@@ -45,7 +45,8 @@ from traitlets import Bool, Float, Integer
 
 from .base import ASSIGNMENTS, CheckFailed, checks_for
 from .feedback_pages import FeedbackExporter, FeedbackGrades, FeedbackHiddenTests
-from .sandbox import ResourceLimits, Sandbox, Spares, StudentError, Timeouts
+from .sandbox import ResourceLimits, Sandbox, StudentError, Timeouts
+from .sandbox.forkserver import Forkserver
 from .secret import course_secret, grading_draws
 
 __all__ = ["FeedbackHiddenTests", "RepairSubmission", "SandboxedGrade", "configure"]
@@ -98,13 +99,14 @@ def configure(c: Any) -> None:
         SPARES.prelaunch()
 
 
-#: The children this grading process starts ahead of time. nbgrader makes the preprocessors
-#: itself, a new one for each notebook and step, so the child that :class:`RepairSubmission`
-#: starts in the sanitize step reaches :class:`SandboxedGrade`'s sandbox in the autograde step
-#: through this one instance. :class:`SandboxedGrade` closes it once it has graded a notebook,
-#: and the batch (:mod:`pendlab.grading.batch`) after each submission, so no spare outlives
-#: the grading it was started for.
-SPARES = Spares()
+#: Where this grading process's children come from: forks of a confined template that has
+#: imported the course (:mod:`pendlab.grading.sandbox.forkserver`), started by
+#: :class:`RepairSubmission` in the sanitize step while nbgrader goes on. nbgrader makes the
+#: preprocessors itself, a new one for each notebook and step, so the template reaches
+#: :class:`SandboxedGrade`'s sandbox in the autograde step through this one instance, and serves
+#: every later notebook this process grades (``nbgrader autograde`` of a whole class, or a
+#: batch worker); it dies with the process.
+SPARES = Forkserver()
 
 
 def _is_test(meta: dict, cell_type: str) -> bool:
@@ -337,7 +339,7 @@ class SandboxedGrade(NbGraderPreprocessor):
                     cell.outputs = [self._verdict(box, checks, assignment, cell)]
         finally:
             box.close()
-            SPARES.close()  # a spare left now was started for other limits: none will take it
+            SPARES.done()  # the template stays for the next notebook; a plain spare would not
         self.log.info(
             "Graded %s/%s in the sandbox in %.1f s (%d answer cells, %d checks, %d restarts)",
             assignment,

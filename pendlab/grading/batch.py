@@ -28,10 +28,10 @@ import argparse
 import logging
 import multiprocessing
 import os
+import re
 import shutil
 import sys
 import time
-import warnings
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +55,9 @@ class Graded:
     score: float = 0.0
     max_score: float = 0.0
     message: str = ""
+    #: Of `seconds`, the time in the sandbox: the answer cells and the checks (the rest is
+    #: nbgrader's conversion and bookkeeping, and the wait for a child).
+    sandbox_seconds: float = 0.0
 
 
 @dataclass
@@ -90,9 +93,6 @@ def _start_worker(course: str) -> None:
     from nbgrader.coursedir import CourseDirectory
 
     os.chdir(course)
-    # nbgrader's own API warns about its session handling; that is not news for an instructor.
-    warnings.filterwarnings("ignore", module="sqlalchemy")
-    warnings.filterwarnings("ignore", message=".*not in session.*")
     logging.getLogger("traitlets").addHandler(logging.NullHandler())
     logging.getLogger("traitlets").propagate = False
     config = _config(Path(course))
@@ -115,7 +115,11 @@ def _score(assignment: str, student: str) -> str:
         return ""
 
 
-def _grade_one(assignment: str, student: str) -> tuple[bool, float, str, str]:
+#: The pipeline's own account of each notebook (:class:`~pendlab.grading.autograde.SandboxedGrade`).
+_IN_THE_SANDBOX = re.compile(r"Graded \S+ in the sandbox in ([0-9.]+) s")
+
+
+def _grade_one(assignment: str, student: str) -> tuple[bool, float, str, str, float]:
     started = time.monotonic()
     result: dict = {}
     for _ in range(_RETRIES):
@@ -126,12 +130,13 @@ def _grade_one(assignment: str, student: str) -> tuple[bool, float, str, str]:
         time.sleep(0.5)
     from .autograde import SPARES
 
-    # A run that stopped before its sandbox took the spare leaves it: it serves no one.
-    SPARES.close()
+    # A run that stopped before its sandbox took a child leaves the template for the next.
+    SPARES.done()
     text = (result.get("error") or "") + "\n" + (result.get("log") or "")
     ok = bool(result.get("success"))
     score = _score(assignment, student) if ok else ""
-    return ok, time.monotonic() - started, _reason(text), score
+    inside = sum(float(x) for x in _IN_THE_SANDBOX.findall(result.get("log") or ""))
+    return ok, time.monotonic() - started, _reason(text), score, inside
 
 
 def _reason(text: str) -> str:
@@ -183,9 +188,7 @@ def _record(course: Path, config, outcomes: list[Graded]) -> None:
     os.chdir(course)
     try:
         coursedir = CourseDirectory(config=config)
-        with warnings.catch_warnings(), Gradebook(coursedir.db_url, coursedir.course_id) as gb:
-            # nbgrader's API warns about its own session handling when it adds a submission.
-            warnings.filterwarnings("ignore", message=".*not in session.*")
+        with Gradebook(coursedir.db_url, coursedir.course_id) as gb:
             for outcome in outcomes:
                 try:
                     gb.find_assignment(outcome.assignment)
@@ -307,9 +310,16 @@ def grade_class(
         for pair, done in finished:
             if isinstance(done, BaseException):  # a worker died: this submission alone is lost
                 ok, seconds, message, score = False, 0.0, f"grading process failed: {done}", ""
+                inside = 0.0
             else:
-                ok, seconds, message, score = done
-            outcome = Graded(*pair, ok=ok, seconds=seconds, message=message or notes[pair])
+                ok, seconds, message, score, inside = done
+            outcome = Graded(
+                *pair,
+                ok=ok,
+                seconds=seconds,
+                message=message or notes[pair],
+                sandbox_seconds=inside,
+            )
             outcomes[pair] = outcome
             status = (f"ok, {score}" if score else "ok") if ok else f"FAILED {message}"
             say(

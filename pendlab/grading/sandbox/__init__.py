@@ -38,6 +38,8 @@ The modules, one idea each:
 - :mod:`~pendlab.grading.sandbox.outputs`: what the parent keeps of a cell's outputs;
 - :mod:`~pendlab.grading.sandbox.parent`: the sandbox, its restarts and the calls of a check;
 - :mod:`~pendlab.grading.sandbox.spares`: children started ahead of time;
+- :mod:`~pendlab.grading.sandbox.forkserver`: children forked from a template that has imported
+  the course, one at a time;
 - :mod:`~pendlab.grading.sandbox.errors`: what can go wrong.
 """
 

@@ -20,7 +20,7 @@ from typing import Any
 
 from .codec import MAX_OUTPUT, decode, dumps, encode, loads
 
-__all__ = ["main"]
+__all__ = ["main", "serve"]
 
 #: At most this many characters of rich output (images, HTML) per cell reach the grader.
 _MAX_RICH = 4 * 1024 * 1024
@@ -160,16 +160,41 @@ def _make_shell(workdir: str) -> Any:
     return shell
 
 
-def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs in the child
-    """Serve the parent's requests on fds 0/1 until it closes the channel.
-
-    `processes` > 0 sets ``RLIMIT_NPROC`` first: inside the child's user namespace it counts
-    that namespace's processes only (see :mod:`pendlab.grading.sandbox.confine`).
-    """
+def _limit_processes(processes: int) -> None:
+    """`processes` > 0 sets ``RLIMIT_NPROC``: inside the child's user namespace it counts that
+    namespace's processes only (see :mod:`pendlab.grading.sandbox.confine`)."""
     if processes > 0:
         import resource
 
         resource.setrlimit(resource.RLIMIT_NPROC, (processes, processes))
+
+
+def _import_the_course() -> None:
+    """What every notebook needs, loaded before any student code and before "ready".
+
+    python-control, SciPy, matplotlib and pendlab's model and simulation: a spare child (or a
+    template, :mod:`pendlab.grading.sandbox.forkserver`) does this ahead of time, not on the
+    clock of the first answer cell. pendlab's own namespace imports them lazily.
+    """
+    import numpy  # noqa: F401
+    from IPython.core import interactiveshell  # noqa: F401
+
+    import pendlab
+    import pendlab.model
+    import pendlab.simulation  # noqa: F401
+
+
+def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs in the child
+    """Serve the parent's requests on fds 0/1 until it closes the channel.
+
+    `processes` > 0 sets ``RLIMIT_NPROC`` first (:func:`_limit_processes`).
+    """
+    _limit_processes(processes)
+    serve(workdir)
+
+
+def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
+    """The child's loop on fds 0/1, in `workdir`: the shell, then one answer per request."""
     channel_in = os.fdopen(os.dup(0), "rb")
     channel_out = os.fdopen(os.dup(1), "wb")
     null = os.open(os.devnull, os.O_RDWR)
@@ -177,16 +202,9 @@ def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs i
     os.dup2(2, 1)
     os.chdir(workdir)
     os.makedirs(os.path.join(workdir, ".matplotlib"), exist_ok=True)
-
-    import numpy  # noqa: F401  (loaded once, before any student code)
+    _import_the_course()
 
     import pendlab
-
-    # Every notebook needs python-control, SciPy and pendlab's model and simulation: imported
-    # now, before the child reports that it is ready (a spare child does this ahead of time),
-    # not on the clock of the first answer cell. pendlab's own namespace imports them lazily.
-    import pendlab.model
-    import pendlab.simulation
 
     shell = _make_shell(workdir)
     namespace = shell.user_ns

@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from typing import BinaryIO
 
 from . import confine as confinement
@@ -29,7 +30,7 @@ from .codec import MAX_MESSAGE, dumps, loads
 from .errors import ProtocolError, SandboxUnavailable
 from .limits import ResourceLimits
 
-__all__ = ["ChildDied", "ChildProcess"]
+__all__ = ["ChildDied", "ChildProcess", "Launch", "confined_command", "set_limits"]
 
 #: How the child starts: pendlab from the directory the grader's own pendlab is mounted at (or,
 #: unconfined, lies in), put first on the path, then its loop. ``-I`` ignores the environment.
@@ -47,7 +48,8 @@ class ChildDied(Exception):
         self.ename = ename
 
 
-def _set_limits(limits: ResourceLimits) -> None:
+def set_limits(limits: ResourceLimits) -> None:
+    """The resource limits of a child, set in its process before it starts Python."""
     import resource
 
     def cap(which: int, value: int) -> None:
@@ -81,6 +83,59 @@ def _child_environment(workdir: str) -> dict[str, str]:
         "MKL_NUM_THREADS": "1",
         "PYDEVD_DISABLE_FILE_VALIDATION": "1",
     }
+
+
+@dataclass
+class Launch:
+    """How a confined interpreter starts: its command, environment and what it is shown."""
+
+    command: list[str]
+    env: dict[str, str]
+    stubs: dict[str, set[str]]
+    package: str
+    stderr: BinaryIO | None = None
+
+
+def confined_command(limits: ResourceLimits, boot: str) -> Launch:
+    """The bubblewrap command that runs ``python -I -c boot`` confined and held to `limits`.
+
+    `boot` gets the mount point of pendlab's parent, the working directory and the process
+    limit as its arguments.
+
+    Raises
+    ------
+    SandboxUnavailable
+        If this is not Linux, or bubblewrap (or, as root, setpriv) cannot be found.
+    """
+    if not sys.platform.startswith("linux"):
+        raise SandboxUnavailable(
+            "confining student code needs Linux namespaces (bubblewrap), and this is not "
+            f"Linux; set {confinement.OPT_OUT_VARIABLE}=unconfined to grade without "
+            "confinement"
+        )
+    bwrap = confinement.find_bwrap()
+    if bwrap is None:
+        raise SandboxUnavailable(confinement.missing_bwrap())
+    plan = confinement.layout()
+    child = [sys.executable, "-I", "-c", boot, confinement.PENDLAB_ROOT]
+    child += [confinement.WORKDIR, str(limits.processes)]
+    env = _child_environment(confinement.WORKDIR)
+    as_root = os.geteuid() == 0
+    setpriv = confinement.find_setpriv() if as_root else ""
+    if setpriv is None:
+        raise SandboxUnavailable(confinement.missing_setpriv())
+    command = confinement.bwrap_command(
+        plan,
+        child,
+        env=env,
+        tmpfs_bytes=limits.tmpfs_bytes,
+        bwrap=bwrap,
+        as_root=as_root,
+        uid=confinement.fresh_uid(),
+        setpriv=setpriv,
+    )
+    package = f"{confinement.PENDLAB_ROOT}/pendlab/__init__.py"
+    return Launch(command, env, confinement.stub_entries(plan), package)
 
 
 class ChildProcess:
@@ -117,35 +172,8 @@ class ChildProcess:
         package_dir = confinement.package_directory()
         stubs: dict[str, set[str]] = {}
         if confine:
-            if not sys.platform.startswith("linux"):
-                raise SandboxUnavailable(
-                    "confining student code needs Linux namespaces (bubblewrap), and this is not "
-                    f"Linux; set {confinement.OPT_OUT_VARIABLE}=unconfined to grade without "
-                    "confinement"
-                )
-            bwrap = confinement.find_bwrap()
-            if bwrap is None:
-                raise SandboxUnavailable(confinement.missing_bwrap())
-            plan = confinement.layout()
-            stubs = confinement.stub_entries(plan)
-            child = [sys.executable, "-I", "-c", _BOOT, confinement.PENDLAB_ROOT]
-            child += [confinement.WORKDIR, str(limits.processes)]
-            env = _child_environment(confinement.WORKDIR)
-            as_root = os.geteuid() == 0
-            setpriv = confinement.find_setpriv() if as_root else ""
-            if setpriv is None:
-                raise SandboxUnavailable(confinement.missing_setpriv())
-            command = confinement.bwrap_command(
-                plan,
-                child,
-                env=env,
-                tmpfs_bytes=limits.tmpfs_bytes,
-                bwrap=bwrap,
-                as_root=as_root,
-                uid=confinement.fresh_uid(),
-                setpriv=setpriv,
-            )
-            package = f"{confinement.PENDLAB_ROOT}/pendlab/__init__.py"
+            launch = confined_command(limits, _BOOT)
+            command, env, stubs, package = launch.command, launch.env, launch.stubs, launch.package
         tmp = None
         if confine:
             cwd = "/"
@@ -171,7 +199,7 @@ class ChildProcess:
                 env=env,
                 cwd=cwd,
                 start_new_session=True,
-                preexec_fn=lambda: _set_limits(limits),
+                preexec_fn=lambda: set_limits(limits),
             )
         except OSError as error:
             stderr.close()
@@ -195,11 +223,11 @@ class ChildProcess:
             If the child exited, was killed, did not answer in time, sent more than
             :data:`~pendlab.grading.sandbox.codec.MAX_MESSAGE` bytes or garbled its answer.
         """
-        process = self.process
         try:
-            process.stdin.write(dumps(message))
-            process.stdin.flush()
-        except (BrokenPipeError, OSError):
+            writer = self._writer()
+            writer.write(dumps(message))
+            writer.flush()
+        except (BrokenPipeError, OSError, ValueError):
             raise ChildDied(self.death_notice(), "CrashError") from None
         line = self._read_line(timeout)
         try:
@@ -208,8 +236,20 @@ class ChildProcess:
             raise ChildDied(f"it garbled the grader's channel ({error})", "ProtocolError") from None
         return reply
 
+    def _writer(self) -> BinaryIO:
+        return self.process.stdin
+
+    def _reader_fd(self) -> int:
+        return self.process.stdout.fileno()
+
+    def _exit_code(self, timeout: float) -> int | None:
+        try:
+            return self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return None
+
     def _read_line(self, timeout: float) -> bytes:
-        fd = self.process.stdout.fileno()
+        fd = self._reader_fd()
         deadline = time.monotonic() + timeout
         while b"\n" not in self._buffer:
             left = deadline - time.monotonic()
@@ -232,11 +272,7 @@ class ChildProcess:
 
     def death_notice(self) -> str:
         """How the process ended (or that it did not), in a sentence for the student."""
-        process = self.process
-        try:
-            code = process.wait(timeout=2)
-        except subprocess.TimeoutExpired:
-            code = None
+        code = self._exit_code(2)
         if code is not None and code < 0:
             try:
                 name = signal.Signals(-code).name

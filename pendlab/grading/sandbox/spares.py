@@ -79,6 +79,11 @@ class Spares:
             return None
         return spare
 
+    def done(self) -> None:
+        """One notebook is graded: a spare still held was started for other limits, and no one
+        will take it, so it is stopped (:meth:`close`)."""
+        self.close()
+
     def close(self) -> None:
         """Stop every spare still held, and remove its files."""
         while self._children:
