@@ -14,7 +14,10 @@ import shutil
 import signal
 import socket
 import sqlite3
+import subprocess
 import sys
+import time
+from pathlib import Path
 
 import nbformat
 import pytest
@@ -320,6 +323,73 @@ def test_an_unreachable_scheduler_stops_the_batch_with_a_message(course, tmp_pat
     result = grade_class(copy, [PLACE], scheduler=f"tcp://127.0.0.1:{port}", progress=None)
     assert result.fatal.startswith(f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}")
     assert result.graded == []
+
+
+def test_a_scheduler_that_goes_away_stops_the_batch_and_names_what_was_not_graded(course, tmp_path):
+    """A `dask scheduler` and a `dask worker` process; the scheduler is killed mid-batch."""
+    pytest.importorskip("distributed")
+    students = {"honest", "hard-coded", "deleted-test"}
+    copy = _corpus_copy(course, tmp_path / "course", students)
+    pairs = {(item.assignment, item.student) for item in CORPUS if item.student in students}
+    address_file = tmp_path / "scheduler.json"
+    dask = str(Path(sys.executable).with_name("dask"))
+    scheduler = subprocess.Popen(
+        [
+            dask,
+            "scheduler",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            "0",
+            "--no-dashboard",
+            "--scheduler-file",
+            str(address_file),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = None
+    try:
+        for _ in range(300):
+            if address_file.exists() and address_file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(address_file.read_text())["address"]
+        worker = subprocess.Popen(
+            [dask, "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env={
+                **os.environ,
+                "PATH": f"{Path(sys.executable).parent}{os.pathsep}" + os.environ.get("PATH", ""),
+            },
+        )
+        _wait_for_workers(address, 1)
+        progress = _LineWatcher(after=1, then=scheduler.kill)
+        started = time.monotonic()
+        result = grade_class(copy, [PLACE, MODEL], scheduler=address, progress=progress)
+        took = time.monotonic() - started
+    finally:
+        for process in (scheduler, worker):
+            if process is not None:
+                process.kill()
+                process.wait()
+    assert progress.fired
+    assert result.fatal.startswith(f"lost the Dask scheduler at {address}"), result.fatal
+    graded = {(g.assignment, g.student) for g in result.graded}
+    assert graded
+    assert len(graded) < len(pairs)
+    left = result.fatal.split("not graded: ")[1].split(", ")
+    assert {tuple(item.split(" ")) for item in left} == pairs - graded
+    assert "STOPPED: lost the Dask scheduler" in progress.text
+    assert took < 120, "the batch waited too long for a scheduler that is gone"
+
+
+def _wait_for_workers(address: str, count: int) -> None:
+    import distributed
+
+    with distributed.Client(address, set_as_default=False, timeout="30s") as client:
+        client.wait_for_workers(count, timeout=120)
 
 
 def _pretend_another_pendlab():

@@ -87,6 +87,20 @@ def test_nothing_a_submission_left_is_there_for_the_next(server):
 
 
 @pytest.mark.slow
+def test_a_child_that_moves_what_bubblewrap_made_does_not_break_the_next(server):
+    # As an ordinary user the child owns its working directory and may move it; the template
+    # then refuses to fork over a /tmp that is not as it was made, and a new one is started.
+    move = "import os\ntry:\n    os.rename('/tmp/work', '/tmp/moved')\nexcept OSError:\n    pass\n"
+    with _run(server, [move]) as box:
+        assert box.cell_results[0].error is None
+    with _run(
+        server, ["import os\nhere = os.getcwd()\nlisted = sorted(os.listdir('/tmp'))"]
+    ) as box:
+        ns = box.namespace()
+        assert ns["here"] == "/tmp/work"
+        assert "moved" not in ns["listed"]
+
+
 def test_a_child_can_neither_read_nor_trace_its_template(server):
     probe = (
         "import ctypes, os\n"

@@ -40,6 +40,7 @@ import os
 import socket
 import threading
 from collections.abc import Iterator
+from concurrent.futures import CancelledError
 from pathlib import Path
 
 __all__ = ["ClusterError", "check_workers", "connect", "fingerprint", "grade_on_cluster"]
@@ -188,16 +189,19 @@ def grade_on_cluster(
                 pair = futures[future]
                 try:
                     outcome = future.result()
-                except (OSError, TimeoutError):
+                except (OSError, TimeoutError, CancelledError):
+                    # CancelledError: the client cancels every future when it loses the
+                    # scheduler, and nothing else cancels them while the batch runs.
                     raise
                 except Exception as error:  # the task failed: this submission alone is lost
                     outcome = error
                 done.add(pair)
                 yield pair, outcome
-        except (OSError, TimeoutError) as error:
+        except (OSError, TimeoutError, CancelledError) as error:
             left = [f"{a} {s}" for a, s in pairs if (a, s) not in done]
+            why = getattr(error, "reason", None) or error
             raise ClusterError(
-                f"lost the Dask scheduler at {address} ({error}); not graded: " + ", ".join(left)
+                f"lost the Dask scheduler at {address} ({why}); not graded: " + ", ".join(left)
             ) from None
         finally:
             with contextlib.suppress(OSError, TimeoutError):  # the scheduler may be gone

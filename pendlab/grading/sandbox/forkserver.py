@@ -9,9 +9,10 @@ the grader and its own standard error (passed over a Unix socket with ``SCM_RIGH
 starts with every module imported and nothing of any student.
 
 One child at a time: before the next fork the template kills every process in its PID
-namespace but itself (``kill(-1, SIGKILL)``, as a subreaper that reaps them all) and empties
-``/tmp``, the only place a child can write, so that nothing one submission started or wrote is
-there for the next; if anything is left, the template exits rather than fork over it.
+namespace but itself (``kill(-1, SIGKILL)``, as a subreaper that reaps them all) and removes
+from ``/tmp``, the only place a child can write, everything that was not there when bubblewrap
+started the template, so that nothing one submission started or wrote is there for the next;
+if anything is left, the template exits rather than fork over it.
 
 The template is not dumpable, so a child of the same uid can neither trace it nor read or
 write its memory through ``/proc``; a child that kills it kills the whole namespace, itself
@@ -102,23 +103,42 @@ def _remove(path: str) -> None:
     os.rmdir(path)
 
 
-def _wipe(workdir: str) -> None:
-    """Empty ``/tmp`` but the working directory, and the working directory; or raise.
+def _tree(root: str = "/tmp") -> dict[str, int]:
+    """Every path under `root` on its own file system, with its type and mode (bubblewrap's
+    read-only binds of the grader's environment, which may lie under /tmp, are not entered)."""
+    device = os.lstat(root).st_dev
+    paths: dict[str, int] = {}
+    for directory, directories, files in os.walk(root):
+        inside = []
+        for name in directories + files:
+            path = os.path.join(directory, name)
+            with contextlib.suppress(OSError):
+                status = os.lstat(path)
+                paths[path] = status.st_mode
+                if name in directories and not os.path.islink(path) and status.st_dev == device:
+                    inside.append(name)
+        directories[:] = inside
+    return paths
+
+
+def _wipe(initial: dict[str, int]) -> None:
+    """Put /tmp back as bubblewrap made it: remove what is new; or raise.
 
     Raises
     ------
     RuntimeError
-        If anything is left: the template must then not fork again.
+        If anything new is left, or a path bubblewrap made is gone or changed (a child may own
+        the working directory): the template must then not fork again.
     """
-    kept = os.path.basename(workdir)
-    for directory, keep in (("/tmp", kept), (workdir, None)):
-        for entry in os.scandir(directory):
-            if entry.name != keep:
-                with contextlib.suppress(OSError):
-                    _remove(entry.path)
-    left = [e.path for e in os.scandir("/tmp") if e.name != kept] + os.listdir(workdir)
-    if left:
-        raise RuntimeError(f"could not remove what a child left: {left[:5]}")
+    for path in sorted(_tree().keys() - initial.keys(), key=len):
+        if os.path.lexists(path):
+            with contextlib.suppress(OSError):
+                _remove(path)
+    now = _tree()
+    changed = sorted(path for path, mode in now.items() if initial.get(path) != mode)
+    changed += sorted(initial.keys() - now.keys())
+    if changed:
+        raise RuntimeError(f"/tmp is not as it was made: {changed[:5]}")
 
 
 def _kill_the_rest() -> int | None:
@@ -153,6 +173,7 @@ def template_main(workdir: str, processes: int) -> None:  # pragma: no cover - r
     _prctl(_PR_SET_DUMPABLE, 0)
     _prctl(_PR_SET_CHILD_SUBREAPER, 1)
     os.chdir("/")
+    initial = _tree()  # what bubblewrap made: the empty working directory, stubs, binds
     _import_the_course()
     while True:
         try:
@@ -163,7 +184,7 @@ def template_main(workdir: str, processes: int) -> None:  # pragma: no cover - r
             os._exit(0)  # the grader is gone
         op = json.loads(data).get("op")
         if op == "fork" and len(fds) == 3 and not _CURRENT:
-            _wipe(workdir)  # what the template's own imports left (caches), or raise: no fork
+            _wipe(initial)  # what the template's own imports left (caches), or raise: no fork
             pid = os.fork()
             if pid == 0:
                 control.close()
@@ -184,7 +205,7 @@ def template_main(workdir: str, processes: int) -> None:  # pragma: no cover - r
             if status is None:
                 status = _CURRENT.get("exited")  # reaped already, by a "status" request
             _CURRENT.clear()
-            _wipe(workdir)  # or raise, and the template is gone: it never forks over leftovers
+            _wipe(initial)  # or raise, and the template is gone: it never forks over leftovers
             reply = {"status": status}
         elif op == "status":
             pid = _CURRENT.get("pid", 0)
