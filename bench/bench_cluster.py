@@ -7,9 +7,9 @@
    2-worker cluster, and the 1-worker cluster's time per notebook against the local batch's
    (``--jobs 1``) on the same class.
 3. The model ``T(N, W) = T0 + N · (t / W + c)`` of the time to grade N notebooks on W workers,
-   from these figures: T0 a worker's start (nbgrader's API, the sandbox's template), t the time
-   a notebook takes one worker, c the scheduler's cost per task; it predicts the 2-worker run
-   from the 1-worker one, and the time of a larger class.
+   from these figures: t the time a notebook takes one worker (its task), T0 the rest of the
+   batch (connecting, checking the workers, the gradebook), c the scheduler's cost per task;
+   it predicts the 2-worker run from the 1-worker one, and the time of a larger class.
 
 Run: ``python bench/bench_cluster.py [--students N] [--tasks M] [--assignments ID ...]``
 (``make bench`` runs it with the others).
@@ -86,9 +86,10 @@ def main() -> None:
                 cluster.close()
     one, two = results[1], results[2]
     same = local.scores() == one.scores() == two.scores()
-    first = [g.seconds for g in one.graded]
-    # A worker's first notebook pays its start (nbgrader's API, the template's imports).
-    per_notebook = sum(sorted(first)[: len(first) - 1]) / max(1, len(first) - 1)
+    # t: a notebook's time in its task, averaged (the first of a worker includes its start:
+    # nbgrader's API, the template's imports); T0: the rest of the batch (connecting,
+    # checking the workers, opening the gradebook, reading the scores back).
+    per_notebook = sum(g.seconds for g in one.graded) / notebooks
     start = max(0.0, one.seconds - per_notebook * notebooks)
     cost = costs[2]
     predicted = start + notebooks * (per_notebook / 2 + cost)
