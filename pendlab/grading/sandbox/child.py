@@ -187,7 +187,7 @@ def _import_the_course() -> None:
 def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs in the child
     """Serve the parent's requests on fds 0/1 until it closes the channel.
 
-    `processes` > 0 sets ``RLIMIT_NPROC`` first (:func:`_limit_processes`).
+    `processes` > 0 sets ``RLIMIT_NPROC`` first, counted inside the child's user namespace.
     """
     _limit_processes(processes)
     serve(workdir)

@@ -401,7 +401,7 @@ class Forkserver(Spares):
     child, and :meth:`take` forks one from it; the templates outlive the sandboxes they serve,
     until :meth:`close`. A template that is busy, dead or retired gives no fork: the sandbox then
     starts its own child, and the next :meth:`prelaunch` a new template. Unconfined children
-    are started as :class:`Spares` starts them.
+    are started as :class:`~pendlab.grading.sandbox.spares.Spares` starts them.
     """
 
     def __init__(self) -> None:
