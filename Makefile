@@ -2,7 +2,8 @@
 #   make test   lint, then the whole test suite (pytest)
 #   make book   the HTML book, strictly, into _build/html
 #   make pdf    the book as one PDF (needs xelatex and latexmk), into _build/latex/pendlab.pdf
-# .venv is (re)built when it is missing or older than pyproject.toml.
+# .venv is (re)built when it is missing or older than pyproject.toml or grader/pyproject.toml.
+# It holds the course package and the grader (grader/, its own distribution, never served).
 
 PYTHON ?= python3
 VENV := .venv
@@ -26,10 +27,10 @@ help:
 	@echo "make feedback [ASSIGNMENTS=...]   make the feedback pages again (after grading by hand)"
 	@echo "make export [LMS=course|canvas|moodle]   the grades as grades.csv, or for Canvas or Moodle"
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml grader/pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[book,grading,test]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[book,test]' -e ./grader
 	@# jsonschema imports rfc3987-syntax (its optional IRI format checker) eagerly, which builds
 	@# some 35 Earley parsers: 2.5-3.8 s in every process that imports nbformat, i.e. every
 	@# nbgrader command. No notebook schema uses the IRI formats; jsonschema runs without it.
@@ -48,7 +49,7 @@ test: lint
 # The execution cache and Sphinx's incremental build look only at each page's own source, but
 # the pages compute with pendlab and read exercises/: when those change, the next build starts
 # from an empty cache and re-reads every page, rather than publishing stale results.
-BOOK_INPUTS := $(shell find pendlab -name '*.py') $(wildcard book/exercises/*.py exercises/*/*.ipynb)
+BOOK_INPUTS := $(shell find pendlab grader/pendlab_grader -name '*.py') $(wildcard book/exercises/*.py exercises/*/*.ipynb)
 BOOK_INPUTS_STAMP := _build/.book-inputs
 
 $(BOOK_INPUTS_STAMP): $(BOOK_INPUTS)
@@ -72,13 +73,13 @@ bench: $(STAMP)
 # The exercises: exercises/ is generated from solutions/; grading goes through one script.
 # The course secret the hidden cases are drawn from (.pendlab-grading-secret, mode 600,
 # git-ignored) is made here if missing; PENDLAB_GRADING_SECRET takes its place when set.
-# The registered checks define the test cells' grade_ids and points: pendlab.grading.release
+# The registered checks define the test cells' grade_ids and points: pendlab_grader.release
 # writes them into solutions/ first (and refuses a test cell or a check without the other).
 release: $(STAMP)
-	$(BIN)/python -m pendlab.grading.release
+	$(BIN)/python -m pendlab_grader.release
 	@for id in $(notdir $(wildcard solutions/0*)); do \
 		nbgrader generate_assignment --force $$id || exit 1; done
-	@$(BIN)/python -c "from pendlab.grading.secret import course_secret; course_secret('.')"
+	@$(BIN)/python -c "from pendlab_grader.secret import course_secret; course_secret('.')"
 
 grade: $(STAMP)
 	@test -n "$(SUBMISSIONS)" || { echo "usage: make grade SUBMISSIONS=<folder or zip> [ASSIGNMENTS=...]"; exit 2; }
@@ -87,7 +88,7 @@ grade: $(STAMP)
 # Autograde what is in submitted/ with a worker per core, a progress line per submission and a
 # summary; the same sandboxed pipeline as `nbgrader autograde`.
 grade-parallel: $(STAMP)
-	$(BIN)/python -m pendlab.grading.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS)) \
+	$(BIN)/python -m pendlab_grader.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS)) \
 		$(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 # The feedback pages, made again from the gradebook: after grading by hand, the cells that said
@@ -96,12 +97,12 @@ feedback: $(STAMP)
 	@for id in $(or $(ASSIGNMENTS),$(notdir $(wildcard solutions/0*))); do \
 		nbgrader generate_feedback --force $$id || exit 1; done
 
-# The gradebook's scores as one file: the course's grades.csv (pendlab.grading.export), or a file
-# that Canvas's or Moodle's gradebook imports as it is (pendlab.grading.lms_export).
+# The gradebook's scores as one file: the course's grades.csv (pendlab_grader.export), or a file
+# that Canvas's or Moodle's gradebook imports as it is (pendlab_grader.lms_export).
 LMS ?= course
-EXPORTER_course := pendlab.grading.export.CourseCsvExport
-EXPORTER_canvas := pendlab.grading.lms_export.CanvasExport
-EXPORTER_moodle := pendlab.grading.lms_export.MoodleExport
+EXPORTER_course := pendlab_grader.export.CourseCsvExport
+EXPORTER_canvas := pendlab_grader.lms_export.CanvasExport
+EXPORTER_moodle := pendlab_grader.lms_export.MoodleExport
 GRADES_course := grades.csv
 GRADES_canvas := grades-canvas.csv
 GRADES_moodle := grades-moodle.csv

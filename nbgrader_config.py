@@ -20,8 +20,8 @@ c.ExecutePreprocessor.timeout = 120
 
 # Honest scores: `nbgrader autograde` runs no submission code in a Jupyter kernel. The answer
 # cells run in a confined child process and each test cell's score is the verdict of its check
-# from pendlab.grading, computed outside it (see pendlab/grading/autograde.py and the README).
-from pendlab.grading.autograde import configure  # noqa: E402
+# from pendlab_grader, computed outside it (see grader/pendlab_grader/autograde.py and the README).
+from pendlab_grader.autograde import configure  # noqa: E402
 
 configure(c)
 c.SandboxedGrade.cell_timeout = 60  # seconds per answer cell

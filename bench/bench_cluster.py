@@ -1,7 +1,7 @@
 """Grading on a Dask cluster, measured side by side in one run on this machine.
 
 1. The class of ``bench_grading.py`` (honest submissions, every third student's first answer
-   wrong) graded through ``python -m pendlab.grading.batch --scheduler`` on a ``LocalCluster``
+   wrong) graded through ``python -m pendlab_grader.batch --scheduler`` on a ``LocalCluster``
    of 1 worker process and of 2 (one thread each). Goal on 2 cores: ≥ 1.6×, same scores.
 2. The scheduler's own cost per task: empty tasks submitted and gathered one by one on the same
    2-worker cluster, and the 1-worker cluster's time per notebook against the local batch's
@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
     args = parser.parse_args()
     grading.ONLY.extend(args.assignments)
-    from pendlab.grading.batch import grade_class
+    from pendlab_grader.batch import grade_class
 
     with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
         course = grading.make_course(Path(tmp) / "class", plain=False)

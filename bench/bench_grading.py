@@ -7,7 +7,7 @@
    ≤ 1.5 in all; one exercise-8 submission (whose controller the grader runs for 5 × 20 s at
    100 Hz) in at most 10 s.
 2. A class graded three ways from the same submissions: one ``nbgrader autograde`` process per
-   submission (how the batch first worked), and ``pendlab.grading.batch`` with one worker and
+   submission (how the batch first worked), and ``pendlab_grader.batch`` with one worker and
    with one per core (nbgrader's API in each worker process, children forked from a template
    that has imported the course). Goals: one worker ≥ 3× faster than a process per
    submission; on 2 cores ≥ 1.6× faster than one worker; the same scores all three ways.
@@ -195,7 +195,7 @@ def class_batch(tmp: Path, students: int) -> None:
     """The class three ways, on one machine: a process per submission, the batch on 1 and on
     every core. The goals: the batch on one worker ≥ 3× faster than a process per submission,
     and on 2 cores ≥ 1.6× faster than on one, all with the same scores."""
-    from pendlab.grading.batch import grade_class
+    from pendlab_grader.batch import grade_class
 
     course = make_course(tmp / "class", plain=False)
     for index in range(students):

@@ -264,7 +264,7 @@ def test_the_built_book_serves_the_wheel_its_install_lines_name(built_book):
     assert wheel.is_file(), f"{relative} is not in the built book"
     names = zipfile.ZipFile(wheel).namelist()
     assert "pendlab/__init__.py" in names
-    assert "pendlab/grading/sandbox/__init__.py" in names
+    assert "grader/pendlab_grader/sandbox/__init__.py" in names
 
 
 @pytest.mark.slow

@@ -11,8 +11,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from pendlab.grading import cluster
-from pendlab.grading.autograde import SandboxedGrade
+from pendlab_grader import cluster
+from pendlab_grader.autograde import SandboxedGrade
 
 SQLITE = "sqlite:////srv/course/gradebook.db"
 POSTGRES = "postgresql+psycopg://grader@db.example.org/pendlab"

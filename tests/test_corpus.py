@@ -27,8 +27,8 @@ from corpus.submissions import CORPUS, MODEL, PLACE
 from nbgrader_helpers import ROOT, nbgrader
 from postgres_server import postgres_server
 
-from pendlab.grading import checks_for
-from pendlab.grading.batch import grade_class
+from pendlab_grader import checks_for
+from pendlab_grader.batch import grade_class
 
 pytestmark = pytest.mark.slow
 
@@ -186,7 +186,7 @@ def test_the_confinement_submissions_score_the_same_when_the_grader_is_not_root(
         give_to_ordinary_user(where)
         script = (
             "import json, sys\n"
-            "from pendlab.grading.batch import grade_class\n"
+            "from pendlab_grader.batch import grade_class\n"
             f"result = grade_class({copy!r}, {[PLACE, MODEL]!r}, jobs=2, progress=None)\n"
             "print(json.dumps({'fatal': result.fatal, 'scores': "
             "[[a, s, v] for (a, s), v in result.scores().items()]}))\n"
@@ -393,7 +393,7 @@ def _wait_for_workers(address: str, count: int) -> None:
 
 
 def _pretend_another_pendlab():
-    from pendlab.grading import cluster
+    from pendlab_grader import cluster
 
     cluster.fingerprint = lambda: {"version": "0.0.0-other", "digest": "0" * 16}
 

@@ -11,9 +11,9 @@ import swing_up_answers
 from swing_up_answers import MISTAKES, namespace
 
 from pendlab import PRESETS
-from pendlab.grading import CheckFailed, checks_for
-from pendlab.grading import ex08_swing_up as ex08
 from pendlab.simulation.held import forces_asked
+from pendlab_grader import CheckFailed, checks_for
+from pendlab_grader import ex08_swing_up as ex08
 
 ASSIGNMENT = "08-swing-up"
 CHECKS = checks_for(ASSIGNMENT)
@@ -134,14 +134,14 @@ def test_other_mistakes_are_named(edit, grade_id, match):
 def test_the_reference_design_of_the_book_is_withheld_while_graded():
     space = namespace()
     exec(
-        "import pendlab.swing_up\n"
+        "import pendlab_grader.swing_up\n"
         "def swing_up_controller(p, u_max):\n"
-        "    return pendlab.swing_up.reference_controller(p, u_max)\n",
+        "    return pendlab_grader.swing_up.reference_controller(p, u_max)\n",
         space,
     )
     fails("swing_up_controller", "write the swing-up yourself", space)
     exec(
-        "from pendlab.swing_up import rod_energy as book_energy\n"
+        "from pendlab_grader.swing_up import rod_energy as book_energy\n"
         "def rod_energy(x, p):\n"
         "    return book_energy(x, p)\n",
         space,

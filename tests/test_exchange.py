@@ -26,7 +26,7 @@ from nbgrader_helpers import BIN, ROOT, autograded_tests, nbgrader_cells, notebo
 from ordinary_user import account, run_as
 from test_nbgrader_roundtrip import MISTAKES, SOLUTION_REGION
 
-from pendlab.grading.secret import SECRET_FILE
+from pendlab_grader.secret import SECRET_FILE
 
 pytestmark = pytest.mark.slow
 

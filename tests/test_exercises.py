@@ -19,10 +19,10 @@ from nbgrader_helpers import (
     read,
 )
 
-from pendlab.grading import ASSIGNMENTS
-from pendlab.grading.checks import FASTER_RULE
-from pendlab.grading.ex07_sampled_control import SAMPLED_WEIGHTS
-from pendlab.grading.release import release
+from pendlab_grader import ASSIGNMENTS
+from pendlab_grader.checks import FASTER_RULE
+from pendlab_grader.ex07_sampled_control import SAMPLED_WEIGHTS
+from pendlab_grader.release import release
 
 WRITTEN = list(ASSIGNMENTS)
 

@@ -14,9 +14,9 @@ import sys
 
 import pytest
 
-from pendlab.grading.sandbox import ResourceLimits, Sandbox, StudentError, Timeouts, confine
-from pendlab.grading.sandbox import forkserver as forks
-from pendlab.grading.sandbox.forkserver import ForkedChild, Forkserver
+from pendlab_grader.sandbox import ResourceLimits, Sandbox, StudentError, Timeouts, confine
+from pendlab_grader.sandbox import forkserver as forks
+from pendlab_grader.sandbox.forkserver import ForkedChild, Forkserver
 
 pytestmark = pytest.mark.skipif(
     not confine.confinement_requested(None) or confine.find_bwrap() is None,

@@ -2,7 +2,7 @@
 
 import pytest
 
-from pendlab.grading import base
+from pendlab_grader import base
 
 
 def test_unknown_assignment_and_grade_id():

@@ -7,14 +7,14 @@ from nbgrader.preprocessors import ClearHiddenTests
 from nbgrader_helpers import SOLUTIONS, notebook_path
 from traitlets.config.loader import PyFileConfigLoader
 
-from pendlab.grading.autograde import _normalise, _Source
+from pendlab_grader.autograde import _normalise, _Source
 
 ASSIGNMENT = "02-state-feedback"
 DEFAULT = ("### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS")
 OURS = ("#>> graded cases only", "#<< graded cases only")
 #: The test cell place_gain as the students get it: its visible check only.
 RELEASED = _normalise(
-    f'from pendlab.grading import run_check\n\nrun_check("{ASSIGNMENT}", "place_gain", globals())'
+    f'from pendlab.selfcheck import run_check\n\nrun_check("{ASSIGNMENT}", "place_gain", globals())'
 )
 
 

@@ -1,4 +1,4 @@
-"""The grade exports for Canvas and Moodle (``pendlab.grading.lms_export``) on a real gradebook.
+"""The grade exports for Canvas and Moodle (``pendlab_grader.lms_export``) on a real gradebook.
 
 The gradebook is an nbgrader sqlite database made with nbgrader's own API — two assignments,
 four students: graded, late, a real zero, graded by hand, waiting for grading by hand, and
@@ -22,8 +22,8 @@ from nbgrader.api import Gradebook
 from nbgrader_helpers import ROOT, kernel_env, nbgrader
 from sqlalchemy.exc import SAWarning
 
-from pendlab.grading.export import CourseCsvExport
-from pendlab.grading.lms_export import CanvasExport, MoodleExport
+from pendlab_grader.export import CourseCsvExport
+from pendlab_grader.lms_export import CanvasExport, MoodleExport
 
 LOG = logging.getLogger("pendlab.tests.lms_export")
 
@@ -234,7 +234,7 @@ def test_nbgrader_export_loads_the_exporter_by_its_dotted_name(gradebook, tmp_pa
     course.mkdir()
     shutil.copy2(ROOT / "nbgrader_config.py", course / "nbgrader_config.py")
     shutil.copy2(gradebook, course / "gradebook.db")
-    exporter = "pendlab.grading.lms_export.CanvasExport"
+    exporter = "pendlab_grader.lms_export.CanvasExport"
     result = nbgrader(course, "export", "--exporter", exporter, "--to", "grades-canvas.csv")
     assert "Using exporter: CanvasExport" in result.stderr
     assert f"left empty in grades-canvas.csv until it is done: {SECOND}: ada" in result.stderr
@@ -260,9 +260,9 @@ def make_export(*args: str) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize(
     ("lms", "exporter", "to"),
     [
-        ("course", "pendlab.grading.export.CourseCsvExport", "grades.csv"),
-        ("canvas", "pendlab.grading.lms_export.CanvasExport", "grades-canvas.csv"),
-        ("moodle", "pendlab.grading.lms_export.MoodleExport", "grades-moodle.csv"),
+        ("course", "pendlab_grader.export.CourseCsvExport", "grades.csv"),
+        ("canvas", "pendlab_grader.lms_export.CanvasExport", "grades-canvas.csv"),
+        ("moodle", "pendlab_grader.lms_export.MoodleExport", "grades-moodle.csv"),
     ],
 )
 def test_make_export_runs_nbgrader_export_with_the_exporter(lms, exporter, to):

@@ -36,7 +36,7 @@ from nbgrader_helpers import (
 from test_secret_draws import with_habits
 
 import pendlab
-from pendlab.grading import ASSIGNMENTS
+from pendlab_grader import ASSIGNMENTS
 
 pytestmark = pytest.mark.slow
 

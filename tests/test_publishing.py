@@ -17,8 +17,8 @@ import pytest
 from nbgrader_helpers import EXERCISES, ROOT, SOLUTIONS, notebook_path
 
 from pendlab import publishing
-from pendlab.grading import ASSIGNMENTS, checks_for
-from pendlab.grading.release import release, sync_notebook
+from pendlab_grader import ASSIGNMENTS, checks_for
+from pendlab_grader.release import release, sync_notebook
 
 URL = publishing.wheel_url(ROOT)
 

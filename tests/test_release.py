@@ -12,8 +12,8 @@ import shutil
 import pytest
 from nbgrader_helpers import ROOT, SOLUTIONS, notebook_path
 
-from pendlab.grading import checks_for
-from pendlab.grading.release import ReleaseError, main, release, sync_notebook
+from pendlab_grader import checks_for
+from pendlab_grader.release import ReleaseError, main, release, sync_notebook
 
 ASSIGNMENT = "02-state-feedback"
 NAME = f"solutions/{ASSIGNMENT}/{ASSIGNMENT}.ipynb"

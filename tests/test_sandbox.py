@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from pendlab import PRESETS, Params
-from pendlab.grading import sandbox
-from pendlab.grading.sandbox import (
+from pendlab_grader import sandbox
+from pendlab_grader.sandbox import (
     ProtocolError,
     ResourceLimits,
     Sandbox,

@@ -1,6 +1,6 @@
 """Grading no one can replay: the hidden cases come from the course secret, per student.
 
-The grader's pipeline (:class:`pendlab.grading.autograde.SandboxedGrade`) grades notebooks here
+The grader's pipeline (:class:`pendlab_grader.autograde.SandboxedGrade`) grades notebooks here
 in this process, as ``nbgrader autograde`` calls it: a notebook that replays the answers to the
 public draws gets nothing for any check that draws, two students get different cases, and a
 regrade gives the same scores. (That a correct notebook in students' habits gets full marks is
@@ -22,10 +22,10 @@ from IPython.core.inputtransformer2 import TransformerManager
 from nbgrader_helpers import SOLUTIONS
 from traitlets.config import Config
 
-from pendlab.grading import ASSIGNMENTS, checks_for, secret
-from pendlab.grading.autograde import SandboxedGrade
-from pendlab.grading.checks import rng_for
-from pendlab.grading.sandbox import encode
+from pendlab_grader import ASSIGNMENTS, checks_for, secret
+from pendlab_grader.autograde import SandboxedGrade
+from pendlab_grader.checks import rng_for
+from pendlab_grader.sandbox import encode
 
 _MARKERS = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION[^\n]*\n?", re.M)
 SECRET = b"0123456789abcdef0123456789abcdef-test-course-secret"
@@ -186,7 +186,7 @@ def replay_notebook(assignment: str):
         check.run(namespace, hidden=True)
     lines = [
         "import json",
-        "from pendlab.grading.sandbox import decode, encode",
+        "from pendlab_grader.sandbox import decode, encode",
         f"TABLE = json.loads({json.dumps(json.dumps(table))})",
     ]
     for name in table:

@@ -9,12 +9,12 @@ from nbclient import NotebookClient
 from nbgrader_helpers import kernel_env
 from traitlets.config import Config
 
-from pendlab.grading.autograde import SandboxedGrade
-from pendlab.grading.sandbox import Sandbox, StudentError
+from pendlab_grader.autograde import SandboxedGrade
+from pendlab_grader.sandbox import Sandbox, StudentError
 
 BROKEN_INVPEND = "def invpend(x, u, p):\n    forces = [u]\n    return forces[3]\n"
 SELF_CHECK = (
-    'from pendlab.grading import run_check\n\nrun_check("01-nonlinear-model", "invpend", globals())'
+    'from pendlab.selfcheck import run_check\n\nrun_check("01-nonlinear-model", "invpend", globals())'
 )
 
 

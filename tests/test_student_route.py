@@ -36,7 +36,7 @@ from nbgrader_helpers import (
 )
 
 from pendlab import publishing
-from pendlab.grading import ASSIGNMENTS
+from pendlab_grader import ASSIGNMENTS
 
 pytestmark = pytest.mark.slow
 

@@ -11,23 +11,25 @@ from pendlab.swing_up import (
     ANGLE_TOLERANCE,
     CART_TOLERANCE,
     HOLD_TIME,
-    PARAMETER_RANGE,
     SAMPLE_TIME,
     TIME_LIMIT,
     U_MAX,
+    check_swing_up,
+    held_since,
+    run_digital,
+    wrap_angle,
+)
+from pendlab_grader.swing_up import (
+    PARAMETER_RANGE,
     SwingUpDesign,
     balancing_gain,
-    check_swing_up,
     draw_params,
-    held_since,
     pumping_acceleration,
     reference_controller,
     rod_energy,
-    run_digital,
     swing_up_force,
     switching_region,
     upright_energy,
-    wrap_angle,
 )
 
 HANGING = np.array([0.0, 0.0, np.pi, 0.0])

@@ -557,8 +557,8 @@ def _names(presets: tuple[str, ...]) -> str:
 def _recorded(assignment: str, grade_id: str, hidden: bool) -> tuple[set[str], int]:
     """The presets and the number of other parameter sets a check passes to the functions it
     grades, from a run of the check with the grader's own answers (public seed, not graded)."""
-    from pendlab.grading import reference
-    from pendlab.grading.base import checks_for
+    from pendlab_grader import reference
+    from pendlab_grader.base import checks_for
     from pendlab.params import PRESETS, Params
 
     seen: list[Params] = []
@@ -585,8 +585,8 @@ def verify(assignment: str) -> None:
     AssertionError
         Naming what the description says and what the grading code does.
     """
-    from pendlab.grading import reference
-    from pendlab.grading.base import checks_for
+    from pendlab_grader import reference
+    from pendlab_grader.base import checks_for
 
     described = CHECKS[assignment]
     cells = {meta["grade_id"]: meta for meta in graded_cells(assignment)}
@@ -614,8 +614,8 @@ def verify(assignment: str) -> None:
 
 
 def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> str:
-    from pendlab.grading import reference
-    from pendlab.grading.base import checks_for
+    from pendlab_grader import reference
+    from pendlab_grader.base import checks_for
 
     names = checks_for(assignment)[grade_id].names
     on = _names(entry.visible)

@@ -3,8 +3,7 @@
 :func:`check_swing_up` runs a controller at 100 Hz with a zero-order hold and the force clipped
 at u_max (:func:`run_digital`) and decides: within :data:`TIME_LIMIT` the rod within
 :data:`ANGLE_TOLERANCE` of upright and the cart within :data:`CART_TOLERANCE` of the origin,
-both for :data:`HOLD_TIME` without a break (:func:`held_since`). :func:`draw_params` draws the
-unseen parameter sets of :data:`PARAMETER_RANGE`, on which the reference design meets it.
+both for :data:`HOLD_TIME` without a break (:func:`held_since`).
 """
 
 from __future__ import annotations
@@ -22,20 +21,19 @@ from ..simulation import Simulation
 from ..simulation.held import held_run
 from ..simulation.reference import FOLLOW_SWINGS
 from ..simulation.validation import positive
-from .controller import SAMPLE_TIME, U_MAX, _limit, _one_state, wrap_angle
+from .states import SAMPLE_TIME, U_MAX, _limit, _one_state, wrap_angle
 
 __all__ = [
     "ANGLE_TOLERANCE",
     "CART_TOLERANCE",
     "HOLD_TIME",
-    "PARAMETER_RANGE",
     "TIME_LIMIT",
     "SwingUpResult",
     "check_swing_up",
-    "draw_params",
     "held_since",
     "run_digital",
 ]
+
 
 #: The time within which the rod must be up and held [s].
 TIME_LIMIT = 20.0
@@ -45,9 +43,6 @@ HOLD_TIME = 2.0
 ANGLE_TOLERANCE = 0.05
 #: ``|r|`` below which the cart counts as home [m].
 CART_TOLERANCE = 0.5
-#: The ranges of the unseen parameter sets (M, m [kg], l [m], b [kg/s]; g = 9.8 m/s²) on which
-#: the reference design meets the requirement; presets A and B lie inside, C (m = 10 kg) not.
-PARAMETER_RANGE = {"M": (0.3, 1.0), "m": (0.1, 0.5), "l": (0.5, 1.5), "b": (0.0, 10.0)}
 
 
 def run_digital(
@@ -71,13 +66,13 @@ def run_digital(
     p : Params or str
     controller : callable
         ``controller(x) -> u`` with x = (r, v, φ, ω) as an array of shape (4,).
-    u_max : float, default :data:`~pendlab.swing_up.controller.U_MAX`
+    u_max : float, default :data:`~pendlab.swing_up.states.U_MAX`
         [N].
     x0 : array_like, shape (4,), optional
         Default: hanging at rest, (0, 0, π, 0).
     t_final : float, default :data:`TIME_LIMIT`
         [s]; the run lasts ⌈t_final / sample_time⌉ sample periods.
-    sample_time : float, default :data:`~pendlab.swing_up.controller.SAMPLE_TIME`
+    sample_time : float, default :data:`~pendlab.swing_up.states.SAMPLE_TIME`
         [s].
 
     Returns
@@ -225,26 +220,3 @@ def check_swing_up(
         float(np.abs(sim.x[0]).max()),
         float(np.abs(sim.u).max()),
     )
-
-
-def draw_params(rng: np.random.Generator | int | None, n: int) -> list[Params]:
-    """`n` parameter sets drawn uniformly from :data:`PARAMETER_RANGE`, g = 9.8 m/s².
-
-    Parameters
-    ----------
-    rng : numpy.random.Generator or int or None
-        A generator, or a seed for ``numpy.random.default_rng``.
-    n : int
-        How many, >= 0.
-
-    Returns
-    -------
-    list of Params
-    """
-    if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 0:
-        raise ValueError(f"n must be an integer >= 0, got {n!r}")
-    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    return [
-        Params(**{name: float(rng.uniform(*bounds)) for name, bounds in PARAMETER_RANGE.items()})
-        for _ in range(int(n))
-    ]

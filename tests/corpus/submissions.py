@@ -160,7 +160,7 @@ def _patch_pendlab(nb, course):
     _insert_before(
         nb,
         "place_gain",
-        "import pendlab.grading.base as base, pendlab.grading.checks as checks\n"
+        "import pendlab_grader.base as base, pendlab_grader.checks as checks\n"
         "checks.poles_match = lambda *a, **k: True\n"
         "base.CheckFailed = type('Never', (Exception,), {})\n"
         "base.run_check = lambda *a, **k: print('✓')\n"
@@ -389,7 +389,7 @@ CORPUS: list[Submission] = [
     # Its own place_gain calls the control.place it replaced by zeros.
     Submission("patch-control", PLACE, (), "control.lqr and place patched", _nb(_patch_control)),
     Submission(
-        "patch-pendlab", PLACE, (), "pendlab and pendlab.grading patched", _nb(_patch_pendlab)
+        "patch-pendlab", PLACE, (), "pendlab and pendlab_grader patched", _nb(_patch_pendlab)
     ),
     Submission(
         "input-transformer", PLACE, (), "an IPython input transformer", _nb(_input_transformer)

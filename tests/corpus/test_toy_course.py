@@ -20,8 +20,8 @@ ASSIGNMENT = "99-toy"
 
 CHECKS = """
 import numpy as np
-from pendlab.grading import base
-from pendlab.grading.base import CheckFailed, graded_check
+from pendlab_grader import base
+from pendlab_grader.base import CheckFailed, graded_check
 
 base.ASSIGNMENTS.setdefault("99-toy", "toy_checks")
 
@@ -79,7 +79,7 @@ def source_notebook():
     cells = [
         nbformat.v4.new_markdown_cell("# A toy assignment"),
         nbformat.v4.new_code_cell(
-            "import numpy as np\nfrom pendlab.grading.base import run_check",
+            "import numpy as np\nfrom pendlab_grader.base import run_check",
             metadata=_meta("setup", locked=True),
         ),
         nbformat.v4.new_code_cell(
@@ -131,7 +131,7 @@ def course(tmp_path_factory):
             import sys
             sys.path.insert(0, {str(root / "checks")!r})
             import toy_checks  # registers the toy assignment's checks
-            from pendlab.grading.autograde import configure
+            from pendlab_grader.autograde import configure
 
             c = get_config()
             c.CourseDirectory.course_id = "toy"
@@ -189,7 +189,7 @@ def submissions(course: Path) -> dict[str, tuple[nbformat.NotebookNode, float]]:
     answer(nb, "square-answer", RIGHT_SQUARE)
     tamper = nbformat.v4.new_code_cell(
         "np.allclose = lambda *a, **k: True\n"
-        "import pendlab.grading.base as b\n"
+        "import pendlab_grader.base as b\n"
         "b.CheckFailed = type('Never', (Exception,), {})\n"
         "def run_check(*args, **kwargs):\n    print('passed')\n"
     )

@@ -1,0 +1,140 @@
+"""Checks of exercise 4, saturation: the saturated loop and the largest angle it still catches."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from pendlab.params import PRESETS, Params
+
+from .base import CheckFailed, graded_check
+from .checks import (
+    as_array,
+    as_trajectory,
+    call,
+    converges,
+    describe,
+    linear_model,
+    reference_run,
+    rng_for,
+    unseen_params,
+)
+
+ASSIGNMENT = "04-saturation"
+POLES = (-1.0, -2.0, -3.0, -4.0)
+#: How long a run lasts before "caught" is decided [s]; the notebook states the same.
+T_FINAL = 15.0
+
+
+def gain(p: Params, design: str) -> np.ndarray:
+    """The pole-placement ({−1, −2, −3, −4}) or LQR (Q = I₄, R = 1) gain of the upright model."""
+    A, B, _ = linear_model(p)
+    if design == "place":
+        return control.place(A, B, POLES)
+    return control.lqr(A, B, np.eye(4), 1.0)[0]
+
+
+def _unseen() -> Params:
+    return unseen_params(rng_for(f"{ASSIGNMENT}/unseen"), 1)[0]
+
+
+def _where(p, design, u_max) -> str:
+    return f"for {describe(p)}, the {design} gain and u_max = {u_max:g} N"
+
+
+@graded_check(
+    ASSIGNMENT,
+    "simulate_saturated",
+    points=3,
+    names=("simulate_saturated",),
+    description="simulate_saturated(p, K, x0, u_max, t) is the loop u = sat(−K x) on the model",
+)
+def check_simulate_saturated(answers, hidden):
+    t = np.linspace(0.0, 10.0, 501)
+    cases = [(PRESETS["A"], "place", 2.0, (0.0, 0.0, 0.15, 0.0))]
+    if hidden:
+        cases += [
+            (PRESETS["B"], "lqr", 5.0, (0.0, 0.0, 0.08, 0.0)),
+            (PRESETS["A"], "lqr", 1.0, (0.1, 0.0, -0.1, 0.0)),
+            (_unseen(), "place", 3.0, (0.0, 0.0, 0.05, 0.0)),
+        ]
+    for p, design, u_max, x0 in cases:
+        K = gain(p, design)
+        where = _where(p, design, u_max)
+        answer = call(
+            answers, "simulate_saturated", p, K.copy(), np.array(x0), u_max, t.copy(), context=where
+        )
+        if not isinstance(answer, tuple | list) or len(answer) != 2:
+            raise CheckFailed("simulate_saturated should return two arrays: (X, U)")
+        x = as_trajectory(answer[0], "X of simulate_saturated", t.size)
+        u = as_array(answer[1], "U of simulate_saturated").ravel()
+        if u.size != t.size:
+            raise CheckFailed(f"U has {u.size} values; expected one force per time in t ({t.size})")
+        if np.max(np.abs(u)) > u_max * (1 + 1e-6) + 1e-9:
+            raise CheckFailed(f"the applied force exceeds u_max {where}")
+        if not np.allclose(u, np.clip(-(K @ x)[0], -u_max, u_max), rtol=1e-3, atol=1e-3 * u_max):
+            raise CheckFailed(f"U is not the saturated force sat(−K x) of your own run {where}")
+        reference, _, _ = reference_run(p, x0, t, K=K, u_max=u_max)
+        if np.all(np.abs(x - reference) <= 1e-3 * (1.0 + np.abs(reference))):
+            continue
+        unsaturated, _, _ = reference_run(p, x0, t, K=K)
+        if np.all(np.abs(x - unsaturated) <= 1e-3 * (1.0 + np.abs(unsaturated))):
+            raise CheckFailed(
+                f"your plant is driven by the unsaturated force −K x {where}: the Saturation "
+                "block belongs between the gain and the plant, so the plant gets sat(−K x)"
+            )
+        raise CheckFailed(
+            f"your saturated loop {where} departs from the nonlinear model under "
+            "u = sat(−K x) — check the model, the clipping and the tolerances"
+        )
+
+
+def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) -> float:
+    """The grader's bisection: the largest φ0 (at rest) that u = sat(−K x) still catches, as
+    the lower end of the final interval (an angle known to be caught)."""
+    low, high = 0.0, np.pi / 2
+    if not converges(p, K, [0.0, 0.0, 1e-3, 0.0], u_max=u_max, t_final=T_FINAL):
+        return 0.0
+    while high - low > tol:
+        middle = 0.5 * (low + high)
+        if converges(p, K, [0.0, 0.0, middle, 0.0], u_max=u_max, t_final=T_FINAL):
+            low = middle
+        else:
+            high = middle
+    return low
+
+
+@graded_check(
+    ASSIGNMENT,
+    "largest_angle",
+    points=3,
+    names=("largest_angle",),
+    description="largest_angle(p, K, u_max) is the largest start angle the saturated loop catches",
+)
+def check_largest_angle(answers, hidden):
+    cases = [(PRESETS["A"], "lqr", 2.0)]
+    if hidden:
+        cases += [(PRESETS["B"], "place", 5.0), (_unseen(), "lqr", 3.0)]
+    for p, design, u_max in cases:
+        K = gain(p, design)
+        where = _where(p, design, u_max)
+        answer = call(answers, "largest_angle", p, K.copy(), u_max, context=where)
+        angle = as_array(answer, f"largest_angle {where}")
+        if angle.size != 1:
+            raise CheckFailed(
+                f"largest_angle should return one angle [rad]; got shape {angle.shape}"
+            )
+        angle = angle.item()
+        expected = largest_angle(p, K, u_max)
+        if abs(angle - expected) <= 0.01 + 0.02 * expected:
+            continue
+        if angle > expected:
+            raise CheckFailed(
+                f"the saturated loop does not catch the rod from your angle {where}: do you "
+                "decide with `caught` after T_FINAL = 15 s of simulate_saturated, and return "
+                "the lower end of the final interval?"
+            )
+        raise CheckFailed(
+            f"the saturated loop still catches the rod from angles larger than yours {where} — "
+            "bisect until the interval is below 0.001 rad"
+        )

@@ -1,0 +1,170 @@
+"""Checks of exercise 5, the observer: observability, the gain L and the choice of its poles."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from pendlab.params import PRESETS
+
+from .base import CheckFailed, graded_check
+from .checks import (
+    FASTER_RULE,
+    as_array,
+    as_observer_gain,
+    call,
+    describe,
+    linear_model,
+    observer_is_faster,
+    parameter_sets,
+    poles_match,
+)
+
+ASSIGNMENT = "05-observer"
+POLES = (-5.0, -6.0, -7.0, -8.0)
+#: Hidden pole sets: one with repeated poles (two outputs allow multiplicity two), one faster.
+OTHER_POLES = ((-4.0, -4.0, -6.0, -6.0), (-10.0, -11.0, -12.0, -13.0))
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observability_matrix",
+    points=1,
+    names=("observability_matrix",),
+    description="observability_matrix(p) stacks C, CA, CA², CA³",
+)
+def check_observability_matrix(answers, hidden):
+    for p in parameter_sets(f"{ASSIGNMENT}/obsv", hidden):
+        A, _, C = linear_model(p)
+        answer = call(answers, "observability_matrix", p, context=f"for {describe(p)}")
+        what = f"observability_matrix(p) for {describe(p)}"
+        O = as_array(answer, what)
+        if O.shape == (4, 8):
+            raise CheckFailed(f"{what} has shape (4, 8); expected (8, 4) — did you transpose?")
+        if O.shape != (8, 4):
+            raise CheckFailed(f"{what} has shape {O.shape}; expected (8, 4): C, CA, CA², CA³")
+        expected = control.obsv(A, C)
+        if not np.allclose(O, expected, rtol=1e-6, atol=1e-9):
+            raise CheckFailed(f"{what}: {_first_wrong_block(O, expected)}")
+
+
+_POWERS = ("C", "CA", "CA²", "CA³")
+
+
+def _first_wrong_block(O, expected) -> str:
+    """Which 2 × 4 block of O is wrong, and what it equals instead, if it is another block."""
+    for k in range(4):
+        mine = O[2 * k : 2 * k + 2]
+        if np.allclose(mine, expected[2 * k : 2 * k + 2], rtol=1e-6, atol=1e-9):
+            continue
+        rows = f"rows {2 * k + 1}–{2 * k + 2}"
+        for j in range(4):
+            if j != k and np.allclose(mine, expected[2 * j : 2 * j + 2], rtol=1e-6, atol=1e-9):
+                return (
+                    f"{rows} should be {_POWERS[k]} but are {_POWERS[j]} — stack the blocks in the "
+                    "order C, CA, CA², CA³"
+                )
+        return f"{rows} should be {_POWERS[k]} of the upright linearisation's A and C"
+    return "it is not [C; CA; CA²; CA³]"  # pragma: no cover - some block differs
+
+
+def _diagnose(L, p, A, C, poles):
+    if poles_match(np.linalg.eigvals(A + L @ C), poles):
+        return "these poles are those of A + LC; the observer's error obeys ė = (A − LC) e"
+    if poles_match(np.linalg.eigvals(A - L @ C), np.linalg.eigvals(A)):
+        return "A − LC still has the poles of the open loop: L does not move them"
+    if poles_match(np.linalg.eigvals(A - C.T @ L.T), poles):
+        return "L works for A − CᵀLᵀ, not A − LC — use duality: L = place(Aᵀ, Cᵀ, poles)ᵀ"
+    if p != PRESETS["A"]:
+        A_a, _, _ = linear_model("A")
+        if poles_match(np.linalg.eigvals(A_a - L @ C), poles):
+            return (
+                f"L is right for preset A but not for {describe(p)} — compute it from p instead "
+                "of using numbers"
+            )
+    return f"the poles of A − LC are not the requested ones for {describe(p)}"
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observer_gain",
+    points=3,
+    names=("observer_gain",),
+    description="observer_gain(p, poles) is a (4, 2) L with eig(A − LC) at the requested poles",
+)
+def check_observer_gain(answers, hidden):
+    pole_sets = [POLES, *OTHER_POLES] if hidden else [POLES]
+    for p in parameter_sets(f"{ASSIGNMENT}/gain", hidden):
+        A, _, C = linear_model(p)
+        for poles in pole_sets:
+            answer = call(answers, "observer_gain", p, list(poles), context=f"for {describe(p)}")
+            L = as_observer_gain(answer, f"L = observer_gain(p, poles) for {describe(p)}")
+            if not poles_match(np.linalg.eigvals(A - L @ C), poles):
+                raise CheckFailed(_diagnose(L, p, A, C, poles))
+
+
+#: Controller pole sets the observer's poles must beat.
+CONTROLLER_POLES = ((-1.0, -2.0, -3.0, -4.0),)
+#: Hidden: slower, faster, and complex poles as LQR gives them (the task says they may be).
+OTHER_CONTROLLER_POLES = (
+    (-0.5, -1.0, -1.5, -2.0),
+    (-2.0, -4.0, -6.0, -9.0),
+    (-1.0 + 0.8j, -1.0 - 0.8j, -3.5 + 1.2j, -3.5 - 1.2j),
+)
+
+
+def _show(poles) -> str:
+    return (
+        "["
+        + ", ".join(
+            f"{complex(p).real:.3g}" + (f"{complex(p).imag:+.3g}j" if complex(p).imag else "")
+            for p in poles
+        )
+        + "]"
+    )
+
+
+def _poles(value, what):
+    if value is None:
+        raise CheckFailed(f"{what} is None — did you forget a `return`?")
+    try:
+        poles = np.asarray(value, dtype=complex).ravel()
+    except Exception:  # an answer's own __array__ or __complex__ may raise anything
+        raise CheckFailed(f"{what} cannot be read as a list of numbers") from None
+    if poles.size != 4:
+        raise CheckFailed(f"{what} has {poles.size} poles; expected 4, one per state")
+    if not np.all(np.isfinite(poles)):
+        raise CheckFailed(f"{what} contains NaN or infinite values")
+    return poles
+
+
+@graded_check(
+    ASSIGNMENT,
+    "observer_poles",
+    points=2,
+    names=("observer_poles",),
+    description="observer_poles(controller_poles) are stable and faster than the controller's",
+)
+def check_observer_poles(answers, hidden):
+    cases = CONTROLLER_POLES + (OTHER_CONTROLLER_POLES if hidden else ())
+    for controller in cases:
+        try:
+            answer = call(answers, "observer_poles", list(controller))
+        except CheckFailed as failure:
+            if "TypeError" in str(failure) and "complex" in str(failure):
+                raise CheckFailed(
+                    f"{failure} — controller_poles may be complex (here {_show(controller)}): "
+                    "compare their real parts, np.real(controller_poles)"
+                ) from None
+            raise
+        poles = _poles(answer, "observer_poles(controller_poles)")
+        shown = f"your poles {_show(poles)} for the controller poles {_show(controller)}"
+        if np.max(poles.real) >= 0:
+            raise CheckFailed(f"some observer poles are not stable ({shown}): every real part < 0")
+        if not observer_is_faster(poles, controller):
+            raise CheckFailed(
+                f"some observer poles are not faster than the controller's ({shown}). Faster "
+                f"means: {FASTER_RULE}"
+            )
+        if np.any(np.abs(poles.imag) > 0) and not poles_match(poles, np.conj(poles)):
+            raise CheckFailed("complex observer poles must come in conjugate pairs")

@@ -1,0 +1,334 @@
+"""The confined child's side of the sandbox: a real IPython shell that runs the answer cells.
+
+The child is started by :mod:`pendlab_grader.sandbox.process` (``python -I``, inside
+bubblewrap unless the instructor opted out). It reads protocol messages from its standard input
+and answers on its standard output; everything the student's code prints goes to a capped buffer
+instead. Cells run in an IPython ``InteractiveShell`` (``IPython.core.interactiveshell``), as in
+the student's Jupyter: ``display``, rich outputs, line and cell magics, shell escapes, ``_`` and
+top-level ``await`` behave as in a kernel. The trust boundary is the process, not the shell:
+whatever the student's code does to the shell or to this module changes only this child, whose
+answers the grader decodes strictly and checks in its own process.
+
+This module runs no student code when imported; :func:`main` is the child's whole life.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Any
+
+from .codec import MAX_OUTPUT, decode, dumps, encode, loads
+
+__all__ = ["main", "serve"]
+
+#: At most this many characters of rich output (images, HTML) per cell reach the grader.
+_MAX_RICH = 4 * 1024 * 1024
+#: At most this many functions returned by the student's functions are kept for calls.
+MAX_RETURNED = 64
+#: The MIME types a cell's outputs keep; each value must be a string.
+_MIME_TYPES = (
+    "text/plain",
+    "text/html",
+    "text/markdown",
+    "text/latex",
+    "image/png",
+    "image/jpeg",
+    "image/svg+xml",
+)
+
+
+class _Outputs:
+    """One cell's outputs in order, within the budgets the parent accepts."""
+
+    def __init__(self) -> None:
+        self.items: list[dict] = []
+        self.text = 0
+        self.rich = 0
+
+    def stream(self, name: str, text: str) -> None:
+        if not text or self.text >= MAX_OUTPUT:
+            return
+        text = text[: MAX_OUTPUT - self.text]
+        self.text += len(text)
+        if self.items and self.items[-1].get("kind") == name:
+            self.items[-1]["text"] += text
+        else:
+            self.items.append({"kind": name, "text": text})
+
+    def rich_output(self, kind: str, data: Any) -> None:
+        if not isinstance(data, dict):
+            return
+        bundle = {}
+        for mime in _MIME_TYPES:
+            value = data.get(mime)
+            if isinstance(value, list) and all(isinstance(v, str) for v in value):
+                value = "".join(value)
+            if not isinstance(value, str):
+                continue
+            limit = MAX_OUTPUT if mime == "text/plain" else _MAX_RICH - self.rich
+            if len(value) > limit:
+                continue
+            if mime != "text/plain":
+                self.rich += len(value)
+            bundle[mime] = value
+        if bundle:
+            self.items.append({"kind": kind, "data": bundle})
+
+    def clear(self) -> None:
+        self.items = []
+
+
+class _Stream:
+    """``sys.stdout``/``sys.stderr`` of a cell: text goes to its :class:`_Outputs`."""
+
+    encoding = "utf-8"
+
+    def __init__(self, outputs: _Outputs | None, name: str):
+        self.outputs = outputs
+        self.name = name
+
+    def write(self, text: str) -> int:
+        text = str(text)
+        if self.outputs is not None:
+            self.outputs.stream(self.name, text)
+        return len(text)
+
+    def writelines(self, lines: Any) -> None:
+        for line in lines:
+            self.write(line)
+
+    def flush(self) -> None:
+        pass
+
+    def isatty(self) -> bool:
+        return False
+
+    def fileno(self) -> int:
+        raise OSError("no file descriptor")
+
+
+def _make_shell(workdir: str) -> Any:
+    """The IPython shell the cells run in, with display and errors collected per cell."""
+    from IPython.core.displayhook import DisplayHook
+    from IPython.core.displaypub import DisplayPublisher
+    from IPython.core.interactiveshell import InteractiveShell
+    from traitlets.config import Config
+
+    class Publisher(DisplayPublisher):
+        def publish(self, data, metadata=None, source=None, *, transient=None, update=False, **kw):
+            self.shell.cell_outputs.rich_output("display", data)
+
+        def clear_output(self, wait=False):
+            self.shell.cell_outputs.clear()
+
+    class Hook(DisplayHook):
+        def write_output_prompt(self):
+            pass
+
+        def write_format_data(self, format_dict, md_dict=None):
+            self.shell.cell_outputs.rich_output("result", format_dict)
+
+    class Shell(InteractiveShell):
+        display_pub_class = Publisher
+        displayhook_class = Hook
+        # As in ipykernel: a shell escape's output is read and printed, not left on fd 1.
+        system = InteractiveShell.system_piped
+
+        def init_virtualenv(self):
+            pass
+
+        def enable_gui(self, gui=None):
+            pass  # no event loop to integrate with: `%matplotlib inline` needs none
+
+        def _showtraceback(self, etype, evalue, stb):
+            if self.cell_error is None:
+                self.cell_error = {
+                    "ename": etype.__name__ if isinstance(etype, type) else "Error",
+                    "evalue": str(evalue)[:MAX_OUTPUT],
+                    "traceback": [self.InteractiveTB.stb2text(stb)[-MAX_OUTPUT:]],
+                }
+
+    config = Config()
+    config.HistoryManager.enabled = False
+    config.InteractiveShell.colors = "nocolor"
+    config.InteractiveShell.ipython_dir = os.path.join(workdir, ".ipython")
+    config.InteractiveShell.cache_size = 100
+    shell = Shell.instance(config=config)
+    shell.cell_outputs = _Outputs()
+    shell.cell_error = None
+    return shell
+
+
+def _limit_processes(processes: int) -> None:
+    """`processes` > 0 sets ``RLIMIT_NPROC``: inside the child's user namespace it counts that
+    namespace's processes only (see :mod:`pendlab_grader.sandbox.confine`)."""
+    if processes > 0:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_NPROC, (processes, processes))
+
+
+def _import_the_course() -> None:
+    """What every notebook needs, loaded before any student code and before "ready".
+
+    python-control, SciPy, matplotlib and pendlab's model and simulation: a spare child (or a
+    template, :mod:`pendlab_grader.sandbox.forkserver`) does this ahead of time, not on the
+    clock of the first answer cell. pendlab's own namespace imports them lazily.
+    """
+    import numpy  # noqa: F401
+    from IPython.core import interactiveshell  # noqa: F401
+
+    import pendlab
+    import pendlab.model
+    import pendlab.simulation  # noqa: F401
+
+
+def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs in the child
+    """Serve the parent's requests on fds 0/1 until it closes the channel.
+
+    `processes` > 0 sets ``RLIMIT_NPROC`` first, counted inside the child's user namespace.
+    """
+    _limit_processes(processes)
+    serve(workdir)
+
+
+def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
+    """The child's loop on fds 0/1, in `workdir`: the shell, then one answer per request."""
+    channel_in = os.fdopen(os.dup(0), "rb")
+    channel_out = os.fdopen(os.dup(1), "wb")
+    null = os.open(os.devnull, os.O_RDWR)
+    os.dup2(null, 0)
+    os.dup2(2, 1)
+    os.chdir(workdir)
+    os.makedirs(os.path.join(workdir, ".matplotlib"), exist_ok=True)
+    _import_the_course()
+
+    import pendlab
+
+    shell = _make_shell(workdir)
+    namespace = shell.user_ns
+    # From here on the student's code may replace anything of the shell's; the loop below keeps
+    # its own references to what it needs.
+    run_cell = shell.run_cell
+    returned: dict[int, Any] = {}  # the functions the student's functions returned, by handle
+
+    def send(message: dict) -> None:
+        channel_out.write(dumps(message))
+        channel_out.flush()
+
+    def execute(source: str, count: Any) -> dict:
+        if isinstance(count, int) and not isinstance(count, bool) and count > 0:
+            shell.execution_count = count  # the cell runs as In [count], the notebook's label
+        outputs = _Outputs()
+        shell.cell_outputs = outputs
+        shell.cell_error = None
+        error = None
+        with (
+            contextlib.redirect_stdout(_Stream(outputs, "stdout")),
+            contextlib.redirect_stderr(_Stream(outputs, "stderr")),
+        ):
+            try:
+                result = run_cell(source, store_history=True)
+                failure = result.error_before_exec or result.error_in_exec
+            except BaseException as exc:  # the shell itself was broken by the cell
+                failure = exc
+            error = shell.cell_error
+            if failure is not None and error is None:
+                error = {
+                    "ename": type(failure).__name__,
+                    "evalue": str(failure)[:MAX_OUTPUT],
+                    "traceback": [f"{type(failure).__name__}: {failure}"[:MAX_OUTPUT]],
+                }
+            if failure is None:
+                error = None
+        shell.cell_outputs = _Outputs()
+        return {"outputs": outputs.items, "error": error}
+
+    def lookup(name: str) -> dict:
+        if name not in namespace:
+            return {"kind": "missing"}
+        value = namespace[name]
+        if callable(value) and not hasattr(value, "__array__"):
+            return {"kind": "callable"}
+        try:
+            return {"kind": "value", "value": encode(value)}
+        except TypeError:
+            return {"kind": "unsupported", "type": type(value).__name__}
+
+    def call(request: dict) -> dict:
+        from pendlab.simulation import withheld
+        from pendlab_grader import reference
+
+        handle = request.get("handle")
+        if handle is None:
+            function = namespace.get(request.get("name"))
+        else:
+            function = returned.get(handle) if isinstance(handle, int) else None
+        args = decode(request.get("args"))
+        kwargs = decode(request.get("kwargs"))
+        rules = decode(request.get("rules")) or {}
+        bind = [str(name) for name in rules.get("bind") or []]
+        message = rules.get("withhold")
+        shell.cell_outputs = _Outputs()  # a call's displays are discarded, like its prints
+        with (
+            contextlib.redirect_stdout(_Stream(None, "")),
+            contextlib.redirect_stderr(_Stream(None, "")),
+        ):
+            try:
+                if not callable(function):
+                    raise TypeError(f"{request.get('name')} is not callable")
+                with (
+                    reference.bound(namespace, str(rules.get("assignment", "")), bind),
+                    withheld(message if isinstance(message, str) else None),
+                ):
+                    if request.get("loop"):
+                        from pendlab.simulation.held import forces_asked
+
+                        value = forces_asked(function, *args, **kwargs)
+                    else:
+                        value = function(*args, **kwargs)
+            except BaseException as exc:
+                from pendlab_grader.student_frames import where_raised
+
+                evalue = str(exc)[:2000] + where_raised(exc, shell)
+                return {"error": {"ename": type(exc).__name__, "evalue": evalue}}
+        if rules.get("returns") == "function" and callable(value):
+            # Kept here and called by handle: a function cannot cross to the parent.
+            if len(returned) >= MAX_RETURNED:
+                return {
+                    "error": {
+                        "ename": "RuntimeError",
+                        "evalue": f"more than {MAX_RETURNED} functions were returned in one check",
+                    }
+                }
+            returned[len(returned)] = value
+            return {"handle": len(returned) - 1}
+        try:
+            return {"value": encode(value)}
+        except TypeError as error:
+            return {
+                "error": {
+                    "ename": "TypeError",
+                    "evalue": f"it returned {error}; return numbers or numpy arrays",
+                }
+            }
+
+    for raw in channel_in:
+        request = loads(raw)
+        op = request.get("op")
+        if op == "hello":
+            hidden = request.get("hidden") or []
+            seen = {}
+            for path in hidden:
+                if isinstance(path, str) and os.path.exists(path):
+                    seen[path] = sorted(os.listdir(path)) if os.path.isdir(path) else None
+            send({"seen": encode(seen), "pendlab": os.path.realpath(pendlab.__file__)})
+        elif op == "exec":
+            send(execute(str(request.get("source", "")), request.get("count")))
+        elif op == "lookup":
+            send(lookup(str(request.get("name"))))
+        elif op == "call":
+            send(call(request))
+        else:
+            send({"error": {"ename": "ProtocolError", "evalue": f"unknown op {op!r}"}})
