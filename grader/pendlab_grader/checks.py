@@ -18,10 +18,10 @@ from scipy.optimize import linear_sum_assignment
 from pendlab import criteria, feedback, simulation
 from pendlab.model import linearize
 from pendlab.params import PRESETS, Params, as_params
+from pendlab.selfcheck.frames import where_raised
 from pendlab.simulation.reference import FOLLOW_SWINGS, Stops
 
 from .base import Answers, CheckFailed
-from .student_frames import where_raised
 
 __all__ = [
     "CAUGHT_IN_WORDS",

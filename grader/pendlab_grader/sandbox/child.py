@@ -289,7 +289,7 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
                     else:
                         value = function(*args, **kwargs)
             except BaseException as exc:
-                from pendlab_grader.student_frames import where_raised
+                from pendlab.selfcheck.frames import where_raised
 
                 evalue = str(exc)[:2000] + where_raised(exc, shell)
                 return {"error": {"ename": type(exc).__name__, "evalue": evalue}}
