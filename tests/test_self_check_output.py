@@ -14,7 +14,8 @@ from pendlab_grader.sandbox import Sandbox, StudentError
 
 BROKEN_INVPEND = "def invpend(x, u, p):\n    forces = [u]\n    return forces[3]\n"
 SELF_CHECK = (
-    'from pendlab.selfcheck import run_check\n\nrun_check("01-nonlinear-model", "invpend", globals())'
+    "from pendlab.selfcheck import run_check\n\n"
+    'run_check("01-nonlinear-model", "invpend", globals())'
 )
 
 
