@@ -23,6 +23,8 @@ import urllib.request
 import zipfile
 from pathlib import Path
 
+import jupytext
+import nbformat
 import pytest
 from book_browser import serve
 from nbgrader_helpers import (
@@ -41,7 +43,16 @@ from pendlab_grader import ASSIGNMENTS
 pytestmark = pytest.mark.slow
 
 #: What only the course's authors and instructors use: none of it is in a student's environment.
-INSTRUCTOR_TOOLS = ("nbgrader", "sphinx", "jupyter_book", "pytest", "selenium", "ruff")
+#: The grader above all: its checks and answers never reach a student.
+INSTRUCTOR_TOOLS = (
+    "pendlab_grader",
+    "nbgrader",
+    "sphinx",
+    "jupyter_book",
+    "pytest",
+    "selenium",
+    "ruff",
+)
 
 
 @pytest.fixture(scope="module")
@@ -188,11 +199,38 @@ for path, allow_errors in json.loads(sys.argv[1]):
 """
 
 
+#: The chapters that compute with the grader, which a student's environment does not have, and
+#: the sentence each says it with.
+NEEDS_THE_GRADER = {
+    "swinging_up": "in a student's environment its cells that compute with the design stop at that "
+    "import",
+}
+
+
+def _chapters(course: Path) -> dict[str, Path]:
+    """The book's pages with code, as notebooks in a copy of the course's layout: by name."""
+    shutil.copytree(ROOT / "book", course / "book")
+    shutil.copytree(ROOT / "exercises", course / "exercises")
+    shutil.copy2(ROOT / "_config.yml", course / "_config.yml")
+    chapters = {}
+    for page in sorted((course / "book").rglob("*.md")):
+        notebook = jupytext.read(page)
+        if any(cell.cell_type == "code" for cell in notebook.cells):
+            name = page.relative_to(course / "book").with_suffix("").as_posix()
+            chapters[name] = page.with_suffix(".ipynb")
+            nbformat.write(notebook, chapters[name])
+    return chapters
+
+
 @pytest.fixture(scope="module")
 def executed(student, tmp_path_factory) -> dict[tuple[str, str], object]:
-    """Every solution and every blank release, run in the student's environment: by kind, id."""
+    """Every solution and blank release, and every chapter, run in the student's environment: by
+    kind and id."""
     work = tmp_path_factory.mktemp("notebooks")
     runs, where = [], {}
+    for name, path in _chapters(work / "course").items():
+        runs.append((str(path), True))
+        where["chapter", name] = path
     for kind, directory, allow_errors in (
         ("solution", SOLUTIONS, False),
         ("blank", EXERCISES, True),
@@ -206,6 +244,21 @@ def executed(student, tmp_path_factory) -> dict[tuple[str, str], object]:
     done = in_student_env(student, "python", "-c", RUNNER, json.dumps(runs), cwd=work, timeout=3600)
     assert done.returncode == 0, done.stderr[-4000:]
     return {key: read(path) for key, path in where.items()}
+
+
+def test_every_chapter_runs_in_a_students_environment(executed):
+    chapters = {name: nb for (kind, name), nb in executed.items() if kind == "chapter"}
+    assert {"system", "saturation", "swinging_up", "exercises/04-saturation"} <= set(chapters)
+    for name, nb in chapters.items():
+        errors = cell_errors(nb)
+        if name not in NEEDS_THE_GRADER:
+            assert not errors, (name, [(ename, evalue) for _, ename, evalue in errors])
+            continue
+        # It stops where it first needs the grader, and says so.
+        _, ename, evalue = errors[0]
+        assert (ename, evalue) == ("ModuleNotFoundError", "No module named 'pendlab_grader'")
+        text = " ".join(" ".join(c.source.split()) for c in nb.cells if c.cell_type == "markdown")
+        assert NEEDS_THE_GRADER[name] in text, name
 
 
 @pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
