@@ -1,7 +1,9 @@
 """The release step: the registry's grade_ids and points go into the solution notebooks.
 
 That the committed solutions are exactly what the step makes of them is tested in
-``test_exercises.py``; here, what it repairs, that it changes nothing else, and what it refuses.
+``test_exercises.py``; here, what it repairs, that it changes nothing else, and what it refuses;
+and that it records the self-checks' public cases where the course package is
+(``test_selfcheck.py`` tests that the committed ones are current).
 """
 
 from __future__ import annotations
@@ -12,7 +14,8 @@ import shutil
 import pytest
 from nbgrader_helpers import ROOT, SOLUTIONS, notebook_path
 
-from pendlab_grader import checks_for
+from pendlab.selfcheck import records
+from pendlab_grader import checks_for, public_cases
 from pendlab_grader.release import ReleaseError, main, release, sync_notebook
 
 ASSIGNMENT = "02-state-feedback"
@@ -181,3 +184,41 @@ def test_a_notebook_laid_out_otherwise_is_refused_rather_than_rewritten(course):
 
 def test_the_course_has_nothing_for_the_step_to_refuse():
     release(ROOT, check=True)
+
+
+@pytest.fixture
+def course_with_the_package(course):
+    """The course with the course package's recorded public cases beside its notebooks."""
+    shutil.copytree(records.CASES_DIR, course / public_cases.CASES_FOLDER)
+    return course
+
+
+def test_the_release_records_the_public_cases_of_the_self_checks(course_with_the_package):
+    cases = course_with_the_package / public_cases.CASES_FOLDER
+    (cases / "05-observer.json").unlink()
+    stale = cases / f"{ASSIGNMENT}.json"
+    stale.write_text(stale.read_text(encoding="utf-8").replace("-26.6", "-27.6"), encoding="utf-8")
+    expected = [
+        f"pendlab/selfcheck/cases/{ASSIGNMENT}.json: the public cases of its self-checks "
+        "(differs at /checks/1/cases/0/steps/0/accept/0/to/array/0/2)",
+        "pendlab/selfcheck/cases/05-observer.json: the public cases of its self-checks (missing)",
+    ]
+    assert release(course_with_the_package, check=True) == expected
+    assert not (cases / "05-observer.json").exists()
+    assert release(course_with_the_package) == expected
+    for name in (ASSIGNMENT, "05-observer"):
+        assert (cases / f"{name}.json").read_bytes() == records.path_of(name).read_bytes()
+    assert release(course_with_the_package) == []
+
+
+def test_a_refused_release_records_no_cases(course_with_the_package):
+    cases = course_with_the_package / public_cases.CASES_FOLDER
+    (cases / "05-observer.json").unlink()
+    broken = notebook_path(course_with_the_package / "solutions", ASSIGNMENT)
+    broken.write_text(
+        _edit(broken.read_text(encoding="utf-8"), lambda c: c.remove(_test_cell(c, "lqr_gain"))),
+        encoding="utf-8",
+    )
+    with pytest.raises(ReleaseError, match=r"no test cell runs the registered check 'lqr_gain'"):
+        release(course_with_the_package)
+    assert not (cases / "05-observer.json").exists()

@@ -1,5 +1,6 @@
 """What a student reads when a check fails: the message, and the line of their own code that
-raised — in the self-check in their kernel, and in the feedback, under the notebook's In [n]."""
+raised — in the self-check in their kernel, and in the feedback, under the notebook's In [n];
+and what the self-check prints when it passes."""
 
 from __future__ import annotations
 
@@ -9,10 +10,13 @@ from nbclient import NotebookClient
 from nbgrader_helpers import kernel_env
 from traitlets.config import Config
 
+from pendlab.selfcheck import records
+from pendlab.selfcheck.runner import HIDDEN_NOTICE
 from pendlab_grader.autograde import SandboxedGrade
 from pendlab_grader.sandbox import Sandbox, StudentError
 
 BROKEN_INVPEND = "def invpend(x, u, p):\n    forces = [u]\n    return forces[3]\n"
+WORKING_INVPEND = "import pendlab\n\ndef invpend(x, u, p):\n    return pendlab.dynamics(x, u, p)\n"
 SELF_CHECK = (
     "from pendlab.selfcheck import run_check\n\n"
     'run_check("01-nonlinear-model", "invpend", globals())'
@@ -28,6 +32,7 @@ def test_a_failed_self_check_shows_the_message_and_the_students_line_only(monkey
         nbformat.v4.new_code_cell(BROKEN_INVPEND),
         nbformat.v4.new_code_cell(SELF_CHECK),
         nbformat.v4.new_code_cell("1 / 0"),
+        nbformat.v4.new_code_cell(WORKING_INVPEND + "\n" + SELF_CHECK[:-1] + ", hidden=True)"),
     ]
     NotebookClient(nb, allow_errors=True, timeout=120).execute()
     (failed,) = nb.cells[2].outputs
@@ -39,6 +44,10 @@ def test_a_failed_self_check_shows_the_message_and_the_students_line_only(monkey
     (other,) = nb.cells[3].outputs
     assert other["ename"] == "ZeroDivisionError"
     assert len(other["traceback"]) > 1
+    # a check that passes says so, and with hidden=True that the hidden cases are the grader's
+    (passed,) = nb.cells[4].outputs
+    (check, _) = records.load("01-nonlinear-model")["checks"]
+    assert passed["text"] == f"✓ {check['description']}\n{HIDDEN_NOTICE}\n"
 
 
 def test_the_child_runs_each_cell_under_its_notebook_label(tmp_path, monkeypatch):

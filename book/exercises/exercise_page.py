@@ -12,6 +12,7 @@ grader's own answers. A check that changes its cases without this description st
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -613,11 +614,17 @@ def verify(assignment: str) -> None:
             )
 
 
-def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> str:
-    from pendlab_grader import reference
-    from pendlab_grader.base import checks_for
+def public_record(assignment: str) -> dict:
+    """What the course package knows of an assignment's checks: the data its self-checks read,
+    recorded from the grader at release (``pendlab/selfcheck/cases/``)."""
+    path = ROOT / "pendlab" / "selfcheck" / "cases" / f"{assignment}.json"
+    return json.loads(path.read_text(encoding="utf-8"))
 
-    names = checks_for(assignment)[grade_id].names
+
+def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> str:
+    record = public_record(assignment)
+    (check,) = [check for check in record["checks"] if check["grade_id"] == grade_id]
+    names = check["names"]
     on = _names(entry.visible)
     visible = f"{entry.runs}" + (f", on {on}" if on else "")
     extra = []
@@ -638,9 +645,9 @@ def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> st
     if entry.uses:
         uses = " or ".join(f"`{name}`" for name in entry.uses)
         text.append(f"Where it calls your {uses}, the grader's version stands in.")
-    loops = [name for name in names if reference.loop_message(assignment, name)]
-    if loops and assignment in reference.OWN_DESIGN:
-        text.append("`pendlab.swing_up` is unavailable while it runs: the design is yours.")
+    loops = [name for name in names if name in record["withheld"]]
+    if loops and record["design_is_yours"]:
+        text.append("`pendlab.simulate` is unavailable while it runs: the design is yours.")
     elif loops:
         text.append("`pendlab.simulate` is unavailable while it runs: the loop is yours.")
     return " ".join(text)
@@ -659,7 +666,7 @@ HIDDEN = (
     "The self-check runs the visible cases; when you hand in, the grader runs them again and "
     "adds hidden ones: the other presets, unseen parameter sets and noise sequences — drawn "
     "for each student from a course secret while grading, so nobody can know them in advance "
-    "(a `hidden=True` self-check draws from a public seed instead, not the graded cases) — and "
+    "(a `hidden=True` self-check in your own notebook runs the visible cases only) — and "
     "other poles, weights, limits and starts. Write your functions for any `p`."
 )
 
@@ -667,9 +674,12 @@ HIDDEN = (
 def what_is_graded(assignment: str) -> Markdown:
     """The graded cells of an assignment: points, and what each check runs and compares with.
 
-    Checks the description against the grading code first (:func:`verify`).
+    Checks the description against the grading code first (:func:`verify`) where the grader is
+    installed, as it is where the book is built; a reader's environment has the course package
+    alone, and the page is made from the data recorded for the self-checks.
     """
-    verify(assignment)
+    if importlib.util.find_spec("pendlab_grader") is not None:
+        verify(assignment)
     cells = {meta["grade_id"]: meta for meta in graded_cells(assignment)}
     lines = []
     for grade_id, entry in CHECKS[assignment].items():

@@ -1,8 +1,10 @@
 """Helpers the graded checks share: calling a student's function, reading its answer, references.
 
 Every helper turns whatever a student's code returns or raises into a :class:`CheckFailed` whose
-message names the function and says what was expected, never the expected values. The grader's
-own references are computed here with pendlab's model (:mod:`pendlab.model`) and scipy.
+message names the function and says what was expected, never the expected values; the readers
+and the pole comparisons are the course package's (:mod:`pendlab.selfcheck.reading`,
+:mod:`pendlab.selfcheck.poles`). The grader's own references are computed here with pendlab's
+model (:mod:`pendlab.model`) and scipy.
 """
 
 from __future__ import annotations
@@ -13,15 +15,27 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
-from pendlab import criteria, feedback, simulation
+from pendlab import criteria, simulation
 from pendlab.model import linearize
 from pendlab.params import PRESETS, Params, as_params
-from pendlab.selfcheck.frames import where_raised
+from pendlab.selfcheck import reading
+from pendlab.selfcheck.poles import FASTER_RULE, observer_is_faster, poles_match
 from pendlab.simulation.reference import FOLLOW_SWINGS, Stops
 
-from .base import Answers, CheckFailed
+from .base import CheckFailed
+
+# The answer readers and pole comparisons are the course package's, which the students'
+# self-checks use too. The readers raise its CheckFailed; the grader's checks raise their own,
+# so they get them as that one (until the grader's CheckFailed is the course package's).
+as_array, as_observer_gain, as_trajectory, call, gain_answer = reading.raising_as(
+    CheckFailed,
+    reading.as_array,
+    reading.as_observer_gain,
+    reading.as_trajectory,
+    reading.call,
+    reading.gain_answer,
+)
 
 __all__ = [
     "CAUGHT_IN_WORDS",
@@ -42,8 +56,6 @@ __all__ = [
     "rng_for",
     "unseen_params",
 ]
-
-_MAX_MESSAGE = 300
 
 
 def rng_for(label: str) -> np.random.Generator:
@@ -93,185 +105,10 @@ def describe(p: Params) -> str:
     return f"Params(M={p.M:.3g}, m={p.m:.3g}, l={p.l:.3g}, g={p.g:.3g}, b={p.b:.3g})"
 
 
-def _short(text: object) -> str:
-    text = str(text)
-    return text if len(text) <= _MAX_MESSAGE else text[: _MAX_MESSAGE - 1] + "…"
-
-
-def call(
-    answers: Answers, name: str, *args: Any, context: str = "", returns_function: bool = False
-) -> Any:
-    """Call the student's function `name` with `args`; any failure becomes a CheckFailed.
-
-    Parameters
-    ----------
-    answers : Answers
-        The student's namespace.
-    name : str
-        The function's name.
-    *args
-        Plain arguments.
-    context : str, optional
-        What the call was for (e.g. ``"for preset B"``), appended to messages.
-    returns_function : bool, default False
-        The function returns a function (exercise 8's controller), to be called under the
-        check's rules (:meth:`~pendlab_grader.base.Answers.call`).
-    """
-    function = answers[name]
-    where = f" {context}" if context else ""
-    if not callable(function):
-        raise CheckFailed(
-            f"`{name}` should be a function; your notebook defines it as a "
-            f"{type(function).__name__}"
-        )
-    try:
-        return answers.call(name, *args, returns_function=returns_function)
-    except CheckFailed:
-        raise
-    except NotImplementedError:
-        raise CheckFailed(
-            f"`{name}` is not written yet: replace `raise NotImplementedError()` in its answer "
-            "cell with your code, then run that cell"
-        ) from None
-    except Exception as error:
-        if type(error).__name__ in _GRADER_RULES:
-            # The rule the student met is the whole message; it must not be cut short.
-            raise CheckFailed(f"`{name}`{where} raised {type(error).__name__}: {error}") from None
-        raise CheckFailed(
-            f"`{name}`{where} raised {type(error).__name__}: {_short(error)}{where_raised(error)}"
-        ) from None
-
-
-#: Errors that state a rule of the exercise rather than a bug: pendlab's simulation withheld
-#: while a loop is graded, the grader's versions refusing to stand in for an answer.
-_GRADER_RULES = ("SimulationWithheld", "ReferenceUnavailable")
-
-
-def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> NDArray:
-    """`value` as a finite float array (of `shape`, if given), or a CheckFailed about `what`."""
-    if value is None:
-        raise CheckFailed(f"{what} is None — did you forget a `return`?")
-    if isinstance(value, str | bytes):
-        raise CheckFailed(f"{what} is a string ({_short(repr(value))}); expected numbers")
-    try:
-        array = np.asarray(value)
-        if np.iscomplexobj(array):
-            # Complex numbers with no imaginary part (from eig, say) are still real answers.
-            if np.any(array.imag != 0):
-                raise CheckFailed(f"{what} has complex entries; expected real numbers")
-            array = array.real
-        array = np.asarray(array, dtype=float)
-    except CheckFailed:
-        raise
-    except Exception:  # an answer's own __array__ or __float__ may raise anything
-        raise CheckFailed(
-            f"{what} is a {type(value).__name__} that cannot be read as an array of numbers"
-        ) from None
-    if shape is not None and array.shape != shape:
-        raise CheckFailed(f"{what} has shape {array.shape}; expected {shape}")
-    if not np.all(np.isfinite(array)):
-        raise CheckFailed(f"{what} contains NaN or infinite values")
-    return array
-
-
-def gain_answer(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
-    """A student's answer read as a gain, a (1, n) array: :func:`pendlab.feedback.as_gain` with
-    messages for the student.
-
-    The forms accepted are those of :func:`pendlab.feedback.as_gain`, which also recognises the
-    whole (K, S, E) of ``control.lqr``, and complex numbers whose imaginary parts are zero; for
-    anything else the messages here name `what` and say what was expected.
-    """
-    try:
-        return feedback.as_gain(value, n_states)
-    except feedback.WholeLqrResultError:
-        raise CheckFailed(feedback.WholeLqrResultError.message(what, "return")) from None
-    except Exception:  # an answer's own __array__ or __float__ may raise anything
-        pass
-    array = as_array(value, what)
-    if array.size == n_states and array.ndim <= 2 and (array.ndim < 2 or 1 in array.shape):
-        return gain_answer(array, what, n_states)  # a complex answer with no imaginary part
-    raise CheckFailed(
-        f"{what} has shape {array.shape}; expected ({1}, {n_states}), one gain per state "
-        "(r, v, φ, ω), for u = −K x"
-    )
-
-
-def as_observer_gain(value: Any, what: str = "L") -> NDArray:
-    """An observer gain as a (4, 2) array; a (2, 4) one is reported as transposed."""
-    array = as_array(value, what)
-    if array.shape == (4, 2):
-        return array
-    if array.shape == (2, 4):
-        raise CheckFailed(f"{what} has shape (2, 4); expected (4, 2) — did you transpose?")
-    raise CheckFailed(
-        f"{what} has shape {array.shape}; expected (4, 2): one column per measured output (r, φ)"
-    )
-
-
-def as_trajectory(value: Any, what: str, n_times: int, n_rows: int = 4) -> NDArray:
-    """A trajectory as an (n_rows, T) array; (T, n_rows) is reported as transposed."""
-    for field, kind in (("x", "Simulation"), ("y", "solve_ivp result")):
-        # In the student's own kernel the result object itself may come back; name the field.
-        if not isinstance(value, np.ndarray | list | tuple) and hasattr(value, field):
-            raise CheckFailed(f"{what} is a {kind}; return its array `.{field}` instead")
-    array = as_array(value, what)
-    if array.shape == (n_rows, n_times):
-        return array
-    hint = ""
-    if array.shape == (n_times, n_rows):
-        hint = " — did you transpose? Trajectories are stored state by time"
-    raise CheckFailed(
-        f"{what} has shape {array.shape}; expected ({n_rows}, {n_times}): one row per "
-        f"{'state' if n_rows == 4 else 'signal'}, one column per time in t{hint}"
-    )
-
-
 def linear_model(p: Params | str) -> tuple[NDArray, NDArray, NDArray]:
     """A, B, C of the upright linearisation (2)/(14), as arrays."""
     sys = linearize(as_params(p), "upright")
     return np.asarray(sys.A), np.asarray(sys.B), np.asarray(sys.C)
-
-
-#: When an observer is "faster than the controller", in the words of exercises 5 and 6.
-FASTER_RULE = (
-    "every observer pole lies to the left of every controller pole: the largest real part of "
-    "the observer poles is smaller than the smallest real part of the controller poles"
-)
-
-
-def observer_is_faster(observer_poles: Any, controller_poles: Any) -> bool:
-    """Whether the observer is faster than the controller, :data:`FASTER_RULE`:
-    max Re(observer poles) < min Re(controller poles)."""
-    observer = np.asarray(observer_poles, dtype=complex).ravel()
-    controller = np.asarray(controller_poles, dtype=complex).ravel()
-    return bool(np.max(observer.real) < np.min(controller.real))
-
-
-def _poly_close(a: NDArray, b: NDArray, rtol: float) -> bool:
-    pa, pb = np.real_if_close(np.poly(a)), np.real_if_close(np.poly(b))
-    scale = np.maximum(np.abs(pb), np.max(np.abs(pb)) * 1e-6)
-    return bool(np.all(np.abs(pa - pb) <= rtol * scale))
-
-
-def poles_match(actual: Any, expected: Any, rtol: float = 1e-3) -> bool:
-    """Whether two pole sets are equal up to order, each pole within a relative tolerance.
-
-    Poles that repeat (or nearly) are sensitive to rounding in K, so sets with repeated poles
-    are compared through their characteristic polynomials instead.
-    """
-    actual = np.asarray(actual, dtype=complex).ravel()
-    expected = np.asarray(expected, dtype=complex).ravel()
-    if actual.shape != expected.shape or not np.all(np.isfinite(actual)):
-        return False
-    gaps = np.abs(expected[:, None] - expected[None, :])
-    np.fill_diagonal(gaps, np.inf)
-    if expected.size > 1 and np.min(gaps) <= 1e-6 * max(1.0, np.max(np.abs(expected))):
-        return _poly_close(actual, expected, rtol)
-    distance = np.abs(expected[:, None] - actual[None, :])
-    rows, cols = linear_sum_assignment(distance)
-    tolerance = rtol * np.maximum(np.abs(expected[rows]), 1e-3)
-    return bool(np.all(distance[rows, cols] <= tolerance))
 
 
 def reference_run(

@@ -27,6 +27,11 @@ which installs pendlab on Colab from the wheel the published book serves
 when the book's address (``html: baseurl:`` of ``_config.yml``) or pendlab's version changed.
 A course directory without ``_config.yml`` (no book) keeps its set-up cells as they are.
 
+It records, last, the public cases of every assignment's self-checks in the course package
+(``pendlab/selfcheck/cases/<assignment>.json``, :mod:`pendlab_grader.public_cases`): the
+expected values the students' self-checks compare with, computed from the grader's answers. A
+course directory without that folder (one that uses an installed pendlab) has none to record.
+
 Manually graded cells (the written answers, such as the interpretation in exercise 4) have no
 registered check: their points are set in the solution notebook's nbgrader metadata, as nbgrader
 has them, and this step leaves those cells alone.
@@ -45,6 +50,7 @@ from typing import Any
 
 from pendlab.publishing import SETUP_CELL_ID, setup_cell_source
 
+from . import public_cases
 from .base import ASSIGNMENTS, GradedCheck, checks_for
 
 __all__ = ["ReleaseError", "release", "sync_notebook"]
@@ -305,12 +311,14 @@ def release(
                     )
     writes: list[tuple[Path, str]] = []
     changes: list[str] = []
+    recorded: list[str] = []
     for assignment in assignments:
         try:
             checks = checks_for(assignment)
         except ValueError as error:
             problems.append(str(error))
             continue
+        recorded.append(assignment)
         name = f"{source}/{assignment}/{assignment}.ipynb"
         path = root / name
         if not path.is_file():
@@ -328,6 +336,16 @@ def release(
         changes += done
         if new != text:
             writes.append((path, new))
+    cases = root / public_cases.CASES_FOLDER
+    if cases.is_dir() and not problems:  # recorded only when the release goes ahead
+        for assignment in recorded:
+            found = public_cases.stale(assignment, cases)
+            if found:
+                name = f"{public_cases.CASES_FOLDER / assignment}.json"
+                changes.append(
+                    f"{name}: the public cases of its self-checks ({public_cases.summary(found)})"
+                )
+                writes.append((cases / f"{assignment}.json", public_cases.current_text(assignment)))
     if problems:
         raise ReleaseError("\n".join(problems))
     if not check:
@@ -341,7 +359,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m pendlab_grader.release",
         description="Write the registered checks' grade_ids and points into the solution "
-        "notebooks (run before nbgrader generate_assignment).",
+        "notebooks (run before nbgrader generate_assignment), and record the self-checks' public "
+        "cases in the course package.",
     )
     parser.add_argument("assignments", nargs="*", help="assignment ids (default: all)")
     parser.add_argument("--root", default=".", help="the course directory (default: .)")
