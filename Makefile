@@ -13,7 +13,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback
+.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback roster
 
 help:
 	@echo "make test    lint and run the test suite"
@@ -24,8 +24,9 @@ help:
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
 	@echo "make grade-parallel SCHEDULER=tcp://host:8786   ... or on a Dask cluster"
+	@echo "make roster ROSTER=file.csv   the class list exported from Canvas or Moodle, into the gradebook"
 	@echo "make feedback [ASSIGNMENTS=...]   make the feedback pages again (after grading by hand)"
-	@echo "make export [LMS=course|canvas|moodle]   the grades as grades.csv, or for Canvas or Moodle"
+	@echo "make export [LMS=course|canvas|moodle] [ASSIGNMENTS=...]   grades.csv, or a file per assignment for Canvas or Moodle"
 
 $(STAMP): pyproject.toml grader/pyproject.toml
 	@if [ ! -x $(BIN)/python ]; then echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); fi
@@ -91,14 +92,27 @@ grade-parallel: $(STAMP)
 	$(BIN)/python -m pendlab_grader.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS)) \
 		$(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
+# The class roster: the class list exported from Canvas (the gradebook export) or Moodle (the
+# participants), saved as roster.csv (git-ignored) and added to the gradebook's students; the
+# collection of LMS downloads and the LMS exports identify students through it.
+roster: $(STAMP)
+	@test -n "$(ROSTER)" || { echo "usage: make roster ROSTER=<file exported from Canvas or Moodle> [ID_FROM=login|lms_user_id|sis_user_id|email]"; exit 2; }
+	$(BIN)/python -m pendlab_grader.roster import "$(ROSTER)" $(if $(ID_FROM),--id-from $(ID_FROM))
+
 # The feedback pages, made again from the gradebook: after grading by hand, the cells that said
-# "to be graded by hand" show their points. --force replaces the pages made before.
+# "to be graded by hand" show their points. --force replaces the pages made before. Without
+# ASSIGNMENTS, every assignment with an autograded submission (the others have nothing to show).
 feedback: $(STAMP)
 	@for id in $(or $(ASSIGNMENTS),$(notdir $(wildcard solutions/0*))); do \
+		if [ -z "$(ASSIGNMENTS)" ] && ! ls -d autograded/*/$$id >/dev/null 2>&1; then \
+			echo "$$id: nothing autograded yet"; continue; fi; \
 		nbgrader generate_feedback --force $$id || exit 1; done
 
-# The gradebook's scores as one file: the course's grades.csv (pendlab_grader.export), or a file
-# that Canvas's or Moodle's gradebook imports as it is (pendlab_grader.lms_export).
+# The gradebook's scores: the course's grades.csv (pendlab_grader.export), or a file per
+# assignment that Canvas's or Moodle's gradebook imports as it is (pendlab_grader.lms_export,
+# grades-canvas-<id>.csv, grades-moodle-<id>.csv), made with the roster's identities. Without
+# ASSIGNMENTS, the assignments that have submissions. MISSING=zero sends 0 for a missing
+# submission; MOODLE_ID=email|username|idnumber|id is the column Moodle identifies users by.
 LMS ?= course
 EXPORTER_course := pendlab_grader.export.CourseCsvExport
 EXPORTER_canvas := pendlab_grader.lms_export.CanvasExport
@@ -108,8 +122,11 @@ GRADES_canvas := grades-canvas.csv
 GRADES_moodle := grades-moodle.csv
 
 export: $(STAMP)
-	@test -n "$(EXPORTER_$(LMS))" || { echo "usage: make export [LMS=course|canvas|moodle]"; exit 2; }
-	nbgrader export --exporter $(EXPORTER_$(LMS)) --to $(GRADES_$(LMS))
+	@test -n "$(EXPORTER_$(LMS))" || { echo "usage: make export [LMS=course|canvas|moodle] [ASSIGNMENTS=...] [MISSING=zero] [MOODLE_ID=...]"; exit 2; }
+	nbgrader export --exporter $(EXPORTER_$(LMS)) --to $(GRADES_$(LMS)) \
+		$(foreach id,$(ASSIGNMENTS),--assignment=$(id)) \
+		$(if $(filter zero,$(MISSING)),--LmsExport.missing_as_zero=True) \
+		$(if $(MOODLE_ID),--MoodleExport.identifier=$(MOODLE_ID))
 
 clean:
 	rm -rf _build

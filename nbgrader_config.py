@@ -27,8 +27,14 @@ configure(c)
 c.SandboxedGrade.cell_timeout = 60  # seconds per answer cell
 c.SandboxedGrade.call_timeout = 30  # seconds per call of a student's function
 
-# zip_collect: submissions downloaded from a learning platform are files named
-# "<student>_<anything>_<assignment id>.ipynb" or "<student>_<assignment id>.ipynb".
+# zip_collect: downloads from a learning platform are filed through the course's roster
+# (roster.csv, made by `make roster`): Canvas's "<slug>[_LATE]_<user id>_<attachment>_<file>"
+# by the Canvas user id, the latest upload winning; Moodle's folders
+# "<Full Name>_<participant>_assignsubmission_file_/<file>" by the full name. Any other file
+# is named "<student>_<anything>_<assignment id>.ipynb", the student an nbgrader id or a login
+# (see grader/pendlab_grader/lms_collect.py). A file that names no student of the roster is
+# listed in the log and not collected.
+c.ZipCollectApp.collector_plugin = "pendlab_grader.lms_collect.LmsFileCollector"
 c.FileNameCollectorPlugin.named_regexp = (
-    r".*/(?P<student_id>[A-Za-z0-9.-]+)_(?:.*_)?(?P<file_id>\d\d-[a-z-]+\.ipynb)$"
+    r".*/(?P<student_id>[A-Za-z0-9.@-]+)_(?:.*_)?(?P<file_id>\d\d-[a-z-]+\.ipynb)$"
 )

@@ -6,7 +6,10 @@ import math
 from dataclasses import dataclass, fields
 from numbers import Real
 
-__all__ = ["PRESETS", "Params", "as_params"]
+__all__ = ["GRAVITY", "PRESETS", "Params", "as_params"]
+
+#: The gravitational acceleration of every preset and parameter set the course uses [m/s²].
+GRAVITY = 9.8
 
 
 @dataclass(frozen=True)
@@ -41,7 +44,7 @@ class Params:
     M: float
     m: float
     l: float
-    g: float = 9.8
+    g: float = GRAVITY
     b: float = 0.0
 
     def __post_init__(self) -> None:
@@ -67,9 +70,9 @@ class Params:
 #: The lecture's parameter configurations: A without friction, B with friction, C with
 #: friction and a heavy rod. Any of them may be used for each exercise.
 PRESETS: dict[str, Params] = {
-    "A": Params(M=0.5, m=0.2, l=1.0, g=9.8, b=0.0),
-    "B": Params(M=0.5, m=0.2, l=1.0, g=9.8, b=10.0),
-    "C": Params(M=0.5, m=10.0, l=1.0, g=9.8, b=10.0),
+    "A": Params(M=0.5, m=0.2, l=1.0, g=GRAVITY, b=0.0),
+    "B": Params(M=0.5, m=0.2, l=1.0, g=GRAVITY, b=10.0),
+    "C": Params(M=0.5, m=10.0, l=1.0, g=GRAVITY, b=10.0),
 }
 
 

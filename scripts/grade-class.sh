@@ -5,8 +5,9 @@
 #
 # Each SOURCE is either
 #   - a folder laid out as nbgrader's submitted/ is: <student>/<assignment>/<assignment>.ipynb, or
-#   - a zip downloaded from a learning platform, holding files named
-#     <student>_<anything>_<assignment>.ipynb (see FileNameCollectorPlugin in nbgrader_config.py).
+#   - a zip downloaded from a learning platform: Canvas's or Moodle's download of an assignment's
+#     submissions, filed through the course's roster (make roster), or files named
+#     <student>_<anything>_<assignment>.ipynb (see the collector in nbgrader_config.py).
 # The ASSIGNMENTs (default: all of them) are autograded, feedback is written to feedback/ and every
 # score to grades.csv. Run from anywhere; it works in the course directory (this repository).
 set -euo pipefail
@@ -33,7 +34,7 @@ while [ $# -gt 0 ]; do
     shift
 done
 if [ ${#sources[@]} -eq 0 ]; then
-    sed -n '3,11p' "$0" | sed 's/^# \{0,1\}//'
+    sed -n '3,12p' "$0" | sed 's/^# \{0,1\}//'
     exit 2
 fi
 [ ${#assignments[@]} -gt 0 ] || assignments=("${ALL[@]}")
@@ -63,9 +64,16 @@ for source in "${sources[@]}"; do
         mkdir -p submitted
         cp -Rp "$source"/. submitted/
     elif [ "${source##*.}" = "zip" ]; then
-        listing=$(python -m zipfile -l "$source")
+        listing=$(python - "$source" <<'EOF'
+import sys, zipfile
+
+print(*zipfile.ZipFile(sys.argv[1]).namelist(), sep="\n")
+EOF
+)
         for id in "${assignments[@]}"; do
-            if grep -q "_$id.ipynb" <<<"$listing"; then
+            # <id>.ipynb after "_" (Canvas, the course's names) or "/" (Moodle's folders), or a
+            # copy of it handed in again (Canvas's "-1", a browser's " (1)").
+            if grep -qE "(^|[_/])$id(-[0-9]+| \([0-9]+\))?\.ipynb$" <<<"$listing"; then
                 mkdir -p "downloaded/$id/archive"
                 cp "$source" "downloaded/$id/archive/"
                 nbgrader zip_collect --force --strict "$id"

@@ -1,9 +1,16 @@
 """The grade exports for Canvas and Moodle (``pendlab_grader.lms_export``) on a real gradebook.
 
-The gradebook is an nbgrader sqlite database made with nbgrader's own API — two assignments,
-four students: graded, late, a real zero, graded by hand, waiting for grading by hand, and
-missing — so no notebook is executed. One test runs ``nbgrader export`` itself, with the
-course's configuration, to show that the exporter loads by its dotted name.
+The gradebook is an nbgrader sqlite database made with nbgrader's own API — three assignments,
+the third without submissions; four students of the roster: graded, late, a real zero, graded
+by hand and then marked for review again by a re-autograde, waiting for grading by hand, and
+missing; and one gradebook student the roster does not have — so no notebook is executed. The
+roster is the course's ``roster.csv`` as ``pendlab_grader.roster`` writes it. One test runs
+``nbgrader export`` itself, with the course's configuration, to show that the exporter loads by
+its dotted name.
+
+What the files are checked against — the rows each platform's importer reads, and why a
+student without a grade has no row — is in ``tests/test_term.py`` and the exporters' module
+docstring.
 """
 
 from __future__ import annotations
@@ -22,22 +29,41 @@ from nbgrader.api import Gradebook
 from nbgrader_helpers import ROOT, kernel_env, nbgrader
 from sqlalchemy.exc import SAWarning
 
-from pendlab_grader.export import CourseCsvExport
+from pendlab_grader.export import CourseCsvExport, grade_rows
 from pendlab_grader.lms_export import CanvasExport, MoodleExport
+from pendlab_grader.roster import Roster, RosterStudent, write_roster
 
 LOG = logging.getLogger("pendlab.tests.lms_export")
 
-FIRST, SECOND = "01-nonlinear-model", "04-saturation"
+FIRST, SECOND, LATER = "01-nonlinear-model", "04-saturation", "08-swing-up"
 
 #: assignment → its graded cells: (grade_id, points, whether a person grades it).
 CELLS = {
     FIRST: [("place_gain", 3, False), ("closed_loop", 2, False)],
     SECOND: [("largest_angle", 4, False), ("interpretation", 2, True)],
+    LATER: [("swing_up_controller", 4, False)],
 }
 
+ROSTER = Roster(
+    (
+        RosterStudent(
+            "ada", "101", "U1", "ALovelace", "Lovelace, Ada", "Ada", "Lovelace", "ada@example.org"
+        ),
+        RosterStudent("alan", "102", "", "aturing", "Turing, Alan", "Alan", "Turing", "", "B"),
+        RosterStudent("grace", "103", "U3", "ghopper", "Hopper, Grace", "Grace", "Hopper", "g@x.y"),
+        RosterStudent("nobody", "104", "U4", "nobody", "", "", "", "nobody@example.org"),
+    )
+)
 
-def _hand_in(gb, assignment: str, student: str, scores: list, penalty: float = 0.0) -> None:
-    """A graded submission: a score per cell of `CELLS`, None for one still to grade by hand."""
+
+def _hand_in(
+    gb, assignment: str, student: str, scores: list, penalty: float = 0.0, review: bool = False
+) -> None:
+    """A graded submission: a score per cell of `CELLS`, None for one still to grade by hand.
+
+    With `review`, a cell graded by hand is marked as needing a manual grade again, as nbgrader
+    marks it at every autograde after the first (``SaveAutoGrades``).
+    """
     with warnings.catch_warnings():
         # nbgrader 0.9's add_submission builds its rows in a way SQLAlchemy 2 warns about.
         warnings.simplefilter("ignore", SAWarning)
@@ -48,7 +74,7 @@ def _hand_in(gb, assignment: str, student: str, scores: list, penalty: float = 0
             grade.manual_score = score
         else:
             grade.auto_score = score
-        grade.needs_manual_grade = score is None
+        grade.needs_manual_grade = score is None or (by_hand and review)
     # What nbgrader's LateSubmissionPlugin records for a late notebook.
     gb.find_submission_notebook(assignment, assignment, student).late_submission_penalty = penalty
     gb.db.commit()
@@ -65,7 +91,11 @@ def gradebook(tmp_path_factory) -> Path:
         patch.setattr(nbgrader_api, "get_alembic_version", scripts.get_current_head)
         gb = Gradebook(f"sqlite:///{path}", course_id="pendlab")
     with gb:
-        for assignment, due in ((FIRST, "2025-01-10 12:00:00"), (SECOND, "2025-02-07 12:00:00")):
+        for assignment, due in (
+            (FIRST, "2025-01-10 12:00:00"),
+            (SECOND, "2025-02-07 12:00:00"),
+            (LATER, "2025-03-07 12:00:00"),
+        ):
             gb.add_assignment(assignment, duedate=due)
             gb.add_notebook(assignment, assignment)
             for grade_id, points, by_hand in CELLS[assignment]:
@@ -80,134 +110,211 @@ def gradebook(tmp_path_factory) -> Path:
         gb.add_student("alan", last_name="Turing", first_name="Alan")
         gb.add_student("grace", last_name="Hopper", first_name="Grace")
         gb.add_student("nobody")  # no name, no email, nothing handed in
+        gb.add_student("adamsalice")  # filed under a Canvas slug: not in the roster
         _hand_in(gb, FIRST, "ada", [3, 2])
         _hand_in(gb, SECOND, "ada", [4, None])  # the interpretation is still to be graded
         _hand_in(gb, FIRST, "alan", [1.5, 2], penalty=1.25)  # and nothing for SECOND
         _hand_in(gb, FIRST, "grace", [0, 0])
-        _hand_in(gb, SECOND, "grace", [4, 1.5])
+        _hand_in(gb, SECOND, "grace", [4, 1.5], review=True)  # graded by hand, re-autograded
+        _hand_in(gb, FIRST, "adamsalice", [3, 2])
     return path
 
 
-def export(plugin, gradebook: Path, destination: Path, **options) -> list[list[str]]:
-    """Run an exporter in this process and read back the rows of the file it wrote."""
+@pytest.fixture(scope="module")
+def roster(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("roster") / "roster.csv"
+    write_roster(ROSTER, path)
+    return path
+
+
+def identifier_kw(plugin) -> dict:
+    """Moodle by username (alan has no email); Canvas needs nothing."""
+    return {"identifier": "username"} if plugin is MoodleExport else {}
+
+
+def export(plugin, gradebook: Path, roster: Path, to: Path, **options) -> dict[str, list]:
+    """Run an exporter in this process: each file it wrote (by name) → its rows."""
     with Gradebook(f"sqlite:///{gradebook}", course_id="pendlab") as gb:
-        plugin(to=str(destination), log=LOG, **options).export(gb)
-    with open(destination, newline="", encoding="utf-8") as handle:
-        return list(csv.reader(handle))
+        plugin(to=str(to), roster=str(roster), log=LOG, **options).export(gb)
+    written = {}
+    for path in sorted(to.parent.glob(f"{to.stem}-*.csv")):
+        with open(path, newline="", encoding="utf-8") as handle:
+            written[path.name] = list(csv.reader(handle))
+    return written
 
 
-def by_student(rows: list[list[str]], key: int) -> dict[str, dict[str, str]]:
-    """Student (the identity column `key`) → assignment → cell, from a file's rows."""
-    header = rows[0]
-    return {
-        row[key]: dict(zip(header, row, strict=True))
-        for row in rows[1:]
-        if row[0] != "Points Possible"
+def test_canvas_file_per_graded_assignment_with_the_rosters_identities(gradebook, roster, tmp_path):
+    files = export(CanvasExport, gradebook, roster, tmp_path / "canvas.csv")
+    header = ["Student", "ID", "SIS User ID", "SIS Login ID", "Section"]
+    assert files == {
+        f"canvas-{FIRST}.csv": [
+            [*header, FIRST],
+            ["Points Possible", "", "", "", "", "5"],
+            ["Lovelace, Ada", "101", "U1", "ALovelace", "", "5"],
+            ["Turing, Alan", "102", "", "aturing", "B", "2.25"],
+            ["Hopper, Grace", "103", "U3", "ghopper", "", "0"],
+        ],
+        f"canvas-{SECOND}.csv": [
+            [*header, SECOND],
+            ["Points Possible", "", "", "", "", "6"],
+            ["Hopper, Grace", "103", "U3", "ghopper", "", "5.5"],
+        ],
     }
 
 
-def test_canvas_file_is_canvas_gradebook_layout(gradebook, tmp_path):
-    rows = export(CanvasExport, gradebook, tmp_path / "canvas.csv")
-    assert rows == [
-        ["Student", "ID", "SIS User ID", "SIS Login ID", "Section", FIRST, SECOND],
-        ["Points Possible", "", "", "", "", "5", "6"],
-        ["nobody", "", "", "nobody", "", "", ""],
-        ["Hopper, Grace", "", "", "grace", "", "0", "5.5"],
-        ["Lovelace, Ada", "", "", "ada", "", "5", ""],
-        ["Turing, Alan", "", "", "alan", "", "2.25", ""],
-    ]
-
-
-def test_moodle_file_has_username_email_and_a_column_per_assignment(gradebook, tmp_path):
-    rows = export(MoodleExport, gradebook, tmp_path / "moodle.csv")
-    assert rows == [
-        ["Username", "Email address", FIRST, SECOND],
-        ["nobody", "", "", ""],
-        ["grace", "", "0", "5.5"],
-        ["ada", "ada@example.org", "5", ""],
-        ["alan", "", "2.25", ""],
-    ]
-
-
-def test_canvas_points_possible_row_holds_each_assignments_maximum(gradebook, tmp_path):
-    header, points = export(CanvasExport, gradebook, tmp_path / "canvas.csv")[:2]
-    assert dict(zip(header, points, strict=True)) == {
-        "Student": "Points Possible",
-        "ID": "",
-        "SIS User ID": "",
-        "SIS Login ID": "",
-        "Section": "",
-        FIRST: "5",
-        SECOND: "6",
+def test_moodle_file_has_the_chosen_identifier_and_the_grade(gradebook, roster, tmp_path):
+    files = export(MoodleExport, gradebook, roster, tmp_path / "m.csv", identifier="username")
+    assert files == {
+        f"m-{FIRST}.csv": [
+            ["Username", FIRST],
+            ["ALovelace", "5"],
+            ["aturing", "2.25"],
+            ["ghopper", "0"],
+        ],
+        f"m-{SECOND}.csv": [["Username", SECOND], ["ghopper", "5.5"]],
     }
+    files = export(
+        MoodleExport,
+        gradebook,
+        roster,
+        tmp_path / "i.csv",
+        identifier="idnumber",
+        assignment=[SECOND],
+    )
+    assert files == {f"i-{SECOND}.csv": [["ID number", SECOND], ["U3", "5.5"]]}
 
 
-@pytest.mark.parametrize(("plugin", "key"), [(CanvasExport, 3), (MoodleExport, 0)])
-def test_missing_submission_is_an_empty_cell_and_a_real_zero_is_0(plugin, key, gradebook, tmp_path):
-    cells = by_student(export(plugin, gradebook, tmp_path / "out.csv"), key)
-    assert cells["alan"][SECOND] == ""
-    assert cells["nobody"][FIRST] == cells["nobody"][SECOND] == ""
-    assert cells["grace"][FIRST] == "0"
+def test_moodle_refuses_a_row_without_its_identifier(gradebook, roster, tmp_path):
+    """Moodle keeps the previous row's user for a row whose identifier is empty."""
+    with pytest.raises(ValueError, match=rf"{FIRST}: .*alan \(no email in the roster"):
+        export(MoodleExport, gradebook, roster, tmp_path / "m.csv")
+    assert not list(tmp_path.iterdir())  # not even the file of SECOND, which could be made
+    files = export(MoodleExport, gradebook, roster, tmp_path / "s.csv", assignment=[SECOND])
+    assert files == {f"s-{SECOND}.csv": [["Email address", SECOND], ["g@x.y", "5.5"]]}
 
 
-@pytest.mark.parametrize(("plugin", "key"), [(CanvasExport, 3), (MoodleExport, 0)])
-def test_late_penalty_is_subtracted(plugin, key, gradebook, tmp_path):
-    cells = by_student(export(plugin, gradebook, tmp_path / "out.csv"), key)
-    assert cells["alan"][FIRST] == "2.25"  # 3.5 points, 1.25 off for lateness
+def test_canvas_refuses_a_row_it_could_not_match(gradebook, tmp_path):
+    bare = tmp_path / "roster.csv"
+    write_roster(Roster((RosterStudent("grace", sortable_name="Hopper, Grace"),)), bare)
+    with pytest.raises(ValueError, match=r"grace \(no Canvas ID, SIS User ID or SIS Login ID"):
+        export(CanvasExport, gradebook, bare, tmp_path / "c.csv", assignment=[SECOND])
 
 
-@pytest.mark.parametrize(("plugin", "key"), [(CanvasExport, 3), (MoodleExport, 0)])
-def test_manual_grading_pending_is_empty_and_warned(plugin, key, gradebook, tmp_path, caplog):
-    destination = tmp_path / "out.csv"
-    with caplog.at_level(logging.WARNING, logger=LOG.name):
-        cells = by_student(export(plugin, gradebook, destination), key)
-    assert cells["ada"][SECOND] == ""  # 4 autograded points, not sent as if final
-    assert cells["grace"][SECOND] == "5.5"  # graded by hand: sent
-    [warning] = [r for r in caplog.records if r.levelno == logging.WARNING]
-    assert "Manual grading pending" in warning.getMessage()
-    assert f"{destination}" in warning.getMessage()
-    assert f"{SECOND}: ada" in warning.getMessage()
-    assert "grace" not in warning.getMessage()
+def test_a_manual_score_marked_for_review_again_is_exported(gradebook, roster, tmp_path):
+    """A re-autograde marks grace's graded interpretation as needing a manual grade again."""
+    with Gradebook(f"sqlite:///{gradebook}", course_id="pendlab") as gb:
+        assert gb.find_grade("interpretation", SECOND, SECOND, "grace").needs_manual_grade
+        [row] = grade_rows(gb, [SECOND], ["grace"])
+    assert (row["status"], row["score"]) == ("graded", 5.5)
+    files = export(CanvasExport, gradebook, roster, tmp_path / "c.csv", assignment=[SECOND])
+    assert files[f"c-{SECOND}.csv"][2][-1] == "5.5"
 
 
-def test_no_warning_when_nothing_is_pending(gradebook, tmp_path, caplog):
-    with caplog.at_level(logging.WARNING, logger=LOG.name):
-        export(CanvasExport, gradebook, tmp_path / "out.csv", assignment=[FIRST])
-    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
-
-
-def test_filtering_by_assignment_and_student(gradebook, tmp_path):
-    rows = export(CanvasExport, gradebook, tmp_path / "c.csv", assignment=[SECOND])
-    assert rows[0][5:] == [SECOND]
-    assert [row[3] for row in rows[2:]] == ["nobody", "grace", "ada", "alan"]
-    rows = export(MoodleExport, gradebook, tmp_path / "m.csv", student=["alan", "ada"])
-    assert rows == [
-        ["Username", "Email address", FIRST, SECOND],
-        ["ada", "ada@example.org", "5", ""],
-        ["alan", "", "2.25", ""],
-    ]
+@pytest.mark.parametrize(("plugin", "key"), [(CanvasExport, 1), (MoodleExport, 0)])
+def test_missing_submission_has_no_row_unless_sent_as_zero(
+    plugin, key, gradebook, roster, tmp_path
+):
+    files = export(plugin, gradebook, roster, tmp_path / "a.csv", **identifier_kw(plugin))
+    second = {row[key] for row in files[f"a-{SECOND}.csv"][1:]}
+    assert not {"102", "aturing"} & second  # alan handed nothing in
+    files = export(
+        plugin, gradebook, roster, tmp_path / "z.csv", **identifier_kw(plugin), missing_as_zero=True
+    )
+    rows = {row[key]: row[-1] for row in files[f"z-{SECOND}.csv"][1:]}
+    alan, nobody = ("102", "104") if plugin is CanvasExport else ("aturing", "nobody")
+    assert rows[alan] == rows[nobody] == "0"
+    assert not {"ALovelace", "101"} & set(rows)  # ada's is pending, not missing: still no row
 
 
 @pytest.mark.parametrize("plugin", [CanvasExport, MoodleExport])
-def test_an_unknown_assignment_or_student_is_refused(plugin, gradebook, tmp_path):
+def test_late_penalty_is_subtracted(plugin, gradebook, roster, tmp_path):
+    files = export(plugin, gradebook, roster, tmp_path / "a.csv", **identifier_kw(plugin))
+    assert files[f"a-{FIRST}.csv"][-2][-1] == "2.25"  # alan: 3.5 points, 1.25 off for lateness
+
+
+@pytest.mark.parametrize("plugin", [CanvasExport, MoodleExport])
+def test_manual_grading_pending_has_no_row_and_is_warned(
+    plugin, gradebook, roster, tmp_path, caplog
+):
+    with caplog.at_level(logging.WARNING, logger=LOG.name):
+        files = export(plugin, gradebook, roster, tmp_path / "a.csv", **identifier_kw(plugin))
+    assert len(files[f"a-{SECOND}.csv"]) == (3 if plugin is CanvasExport else 2)  # grace only
+    warned = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    destination = tmp_path / f"a-{SECOND}.csv"
+    assert f"Manual grading pending, left out of {destination} until it is done: ada" in warned
+
+
+@pytest.mark.parametrize("plugin", [CanvasExport, MoodleExport])
+def test_a_gradebook_student_not_in_the_roster_is_left_out_and_named(
+    plugin, gradebook, roster, tmp_path, caplog
+):
+    with caplog.at_level(logging.WARNING, logger=LOG.name):
+        files = export(plugin, gradebook, roster, tmp_path / "a.csv", **identifier_kw(plugin))
+    assert not any("adamsalice" in cell for rows in files.values() for r in rows for cell in r)
+    [warning] = [r.getMessage() for r in caplog.records if "Not in the roster" in r.getMessage()]
+    assert warning.endswith(": adamsalice")
+    assert f"a-{FIRST}.csv" in warning
+
+
+def test_only_assignments_with_submissions_unless_named(gradebook, roster, tmp_path):
+    files = export(CanvasExport, gradebook, roster, tmp_path / "c.csv")
+    assert LATER not in " ".join(files)
+    files = export(CanvasExport, gradebook, roster, tmp_path / "n.csv", assignment=[LATER])
+    assert files == {
+        f"n-{LATER}.csv": [
+            ["Student", "ID", "SIS User ID", "SIS Login ID", "Section", LATER],
+            ["Points Possible", "", "", "", "", "4"],
+        ]
+    }
+
+
+def test_filtering_by_student(gradebook, roster, tmp_path):
+    files = export(
+        MoodleExport,
+        gradebook,
+        roster,
+        tmp_path / "m.csv",
+        identifier="username",
+        student=["alan", "ada"],
+    )
+    assert files == {
+        f"m-{FIRST}.csv": [["Username", FIRST], ["ALovelace", "5"], ["aturing", "2.25"]],
+        f"m-{SECOND}.csv": [["Username", SECOND]],
+    }
+
+
+@pytest.mark.parametrize("plugin", [CanvasExport, MoodleExport])
+def test_an_unknown_assignment_or_student_is_refused(plugin, gradebook, roster, tmp_path):
     with pytest.raises(ValueError, match=r"not in the gradebook: assignment 02-typo$"):
-        export(plugin, gradebook, tmp_path / "out.csv", assignment=[FIRST, "02-typo"])
+        export(plugin, gradebook, roster, tmp_path / "out.csv", assignment=[FIRST, "02-typo"])
     with pytest.raises(ValueError, match=r"student grace-h$"):
-        export(plugin, gradebook, tmp_path / "out.csv", student=["grace-h"])
-    assert not (tmp_path / "out.csv").exists()
+        export(plugin, gradebook, roster, tmp_path / "out.csv", student=["grace-h"])
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("plugin", [CanvasExport, MoodleExport])
+def test_without_a_roster_the_export_says_how_to_make_one(plugin, gradebook, tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"no roster at .*make roster ROSTER=<file>"):
+        export(plugin, gradebook, tmp_path / "roster.csv", tmp_path / "out.csv")
 
 
 @pytest.mark.parametrize(
-    ("plugin", "name"), [(CanvasExport, "grades-canvas.csv"), (MoodleExport, "grades-moodle.csv")]
+    ("plugin", "names"),
+    [
+        (CanvasExport, [f"grades-canvas-{FIRST}.csv", f"grades-canvas-{SECOND}.csv"]),
+        (MoodleExport, [f"grades-moodle-{FIRST}.csv", f"grades-moodle-{SECOND}.csv"]),
+    ],
 )
-def test_without_to_each_writes_its_own_file(plugin, name, gradebook, tmp_path, monkeypatch):
+def test_without_to_each_writes_its_own_files(
+    plugin, names, gradebook, roster, tmp_path, monkeypatch
+):
     monkeypatch.chdir(tmp_path)
     with Gradebook(f"sqlite:///{gradebook}", course_id="pendlab") as gb:
-        plugin(log=LOG).export(gb)
-    assert [path.name for path in tmp_path.iterdir()] == [name]
+        plugin(roster=str(roster), log=LOG, **identifier_kw(plugin)).export(gb)
+    assert sorted(path.name for path in tmp_path.iterdir()) == names
 
 
-def test_course_csv_is_unchanged(gradebook, tmp_path):
+def test_course_csv_has_the_assignments_handed_in(gradebook, tmp_path):
     """grades.csv is made from the same rows as the platforms' files, in its own layout."""
     with Gradebook(f"sqlite:///{gradebook}", course_id="pendlab") as gb:
         CourseCsvExport(to=str(tmp_path / "grades.csv"), log=LOG).export(gb)
@@ -216,10 +323,12 @@ def test_course_csv_is_unchanged(gradebook, tmp_path):
         "assignment,duedate,timestamp,student_id,last_name,first_name,email,raw_score,"
         "late_submission_penalty,score,max_score,status",
         f"{FIRST},{due_1},,nobody,,,,,,,5.0,missing",
+        f"{FIRST},{due_1},{handed_in},adamsalice,,,,5.0,0.0,5.0,5.0,graded",
         f"{FIRST},{due_1},{handed_in},grace,Hopper,Grace,,0.0,0.0,0.0,5.0,graded",
         f"{FIRST},{due_1},{handed_in},ada,Lovelace,Ada,ada@example.org,5.0,0.0,5.0,5.0,graded",
         f"{FIRST},{due_1},{handed_in},alan,Turing,Alan,,3.5,1.25,2.25,5.0,graded",
         f"{SECOND},{due_2},,nobody,,,,,,,6.0,missing",
+        f"{SECOND},{due_2},,adamsalice,,,,,,,6.0,missing",
         f"{SECOND},{due_2},{handed_in},grace,Hopper,Grace,,5.5,0.0,5.5,6.0,graded",
         f"{SECOND},{due_2},{handed_in},ada,Lovelace,Ada,ada@example.org,4.0,0.0,4.0,6.0,"
         "manual grading pending",
@@ -229,18 +338,20 @@ def test_course_csv_is_unchanged(gradebook, tmp_path):
 
 
 @pytest.mark.slow
-def test_nbgrader_export_loads_the_exporter_by_its_dotted_name(gradebook, tmp_path):
+def test_nbgrader_export_loads_the_exporter_by_its_dotted_name(gradebook, roster, tmp_path):
     course = tmp_path / "course"
     course.mkdir()
     shutil.copy2(ROOT / "nbgrader_config.py", course / "nbgrader_config.py")
     shutil.copy2(gradebook, course / "gradebook.db")
+    shutil.copy2(roster, course / "roster.csv")
     exporter = "pendlab_grader.lms_export.CanvasExport"
     result = nbgrader(course, "export", "--exporter", exporter, "--to", "grades-canvas.csv")
     assert "Using exporter: CanvasExport" in result.stderr
-    assert f"left empty in grades-canvas.csv until it is done: {SECOND}: ada" in result.stderr
-    in_process = export(CanvasExport, gradebook, tmp_path / "in-process.csv")
-    with open(course / "grades-canvas.csv", newline="", encoding="utf-8") as handle:
-        assert list(csv.reader(handle)) == in_process
+    assert f"left out of grades-canvas-{SECOND}.csv until it is done: ada" in result.stderr
+    in_process = export(CanvasExport, gradebook, roster, tmp_path / "in-process.csv")
+    for assignment in (FIRST, SECOND):
+        with open(course / f"grades-canvas-{assignment}.csv", newline="", encoding="utf-8") as f:
+            assert list(csv.reader(f)) == in_process[f"in-process-{assignment}.csv"]
 
 
 def make_export(*args: str) -> subprocess.CompletedProcess:
@@ -269,6 +380,22 @@ def test_make_export_runs_nbgrader_export_with_the_exporter(lms, exporter, to):
     result = make_export("--dry-run", f"LMS={lms}")
     assert result.returncode == 0, result.stderr
     assert f"nbgrader export --exporter {exporter} --to {to}" in result.stdout
+
+
+def test_make_export_passes_the_assignments_and_the_options():
+    result = make_export(
+        "--dry-run",
+        "LMS=moodle",
+        f"ASSIGNMENTS={FIRST} {SECOND}",
+        "MISSING=zero",
+        "MOODLE_ID=username",
+    )
+    assert result.returncode == 0, result.stderr
+    command = " ".join(result.stdout.replace("\\\n", " ").split())
+    assert (
+        f"--assignment={FIRST} --assignment={SECOND} --LmsExport.missing_as_zero=True "
+        "--MoodleExport.identifier=username"
+    ) in command
 
 
 def test_make_export_refuses_an_unknown_lms():
