@@ -13,7 +13,8 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback roster
+.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback roster \
+	cluster-certificates
 
 help:
 	@echo "make test    lint and run the test suite"
@@ -23,7 +24,8 @@ help:
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
-	@echo "make grade-parallel SCHEDULER=tcp://host:8786   ... or on a Dask cluster"
+	@echo "make grade-parallel SCHEDULER=tls://host:8786 [TLS=dir]   ... or on a Dask cluster, over TLS"
+	@echo "make cluster-certificates [TLS=dir]   the Dask cluster's CA and certificates (.pendlab-cluster-tls)"
 	@echo "make roster ROSTER=file.csv   the class list exported from Canvas or Moodle, into the gradebook"
 	@echo "make feedback [ASSIGNMENTS=...]   make the feedback pages again (after grading by hand)"
 	@echo "make export [LMS=course|canvas|moodle] [ASSIGNMENTS=...]   grades.csv, or a file per assignment for Canvas or Moodle"
@@ -87,10 +89,19 @@ grade: $(STAMP)
 	scripts/grade-class.sh $(SUBMISSIONS) $(if $(ASSIGNMENTS),-- $(ASSIGNMENTS))
 
 # Autograde what is in submitted/ with a worker per core, a progress line per submission and a
-# summary; the same sandboxed pipeline as `nbgrader autograde`.
+# summary; the same sandboxed pipeline as `nbgrader autograde`. SCHEDULER=tls://host:8786 grades
+# on a Dask cluster, authenticated with the certificates in TLS (default .pendlab-cluster-tls);
+# a plain tcp:// scheduler is refused (python -m pendlab_grader.batch --insecure-plain-tcp).
 grade-parallel: $(STAMP)
 	$(BIN)/python -m pendlab_grader.batch $(ASSIGNMENTS) $(if $(JOBS),--jobs $(JOBS)) \
-		$(if $(SCHEDULER),--scheduler $(SCHEDULER))
+		$(if $(SCHEDULER),--scheduler $(SCHEDULER)) $(if $(TLS),--tls $(TLS))
+
+# The Dask cluster's course CA and a certificate and key for the scheduler, the workers and the
+# batch, mode 600, in TLS (default .pendlab-cluster-tls, which ignores itself in git). The CA's
+# key is not kept; REPLACE=yes makes a new set in place of one already there.
+cluster-certificates: $(STAMP)
+	$(BIN)/python -m pendlab_grader.classgrading.certificates $(TLS) \
+		$(if $(filter yes,$(REPLACE)),--replace)
 
 # The class roster: the class list exported from Canvas (the gradebook export) or Moodle (the
 # participants), saved as roster.csv (git-ignored) and added to the gradebook's students; the

@@ -2,7 +2,8 @@
 
 1. The class of ``bench_grading.py`` (honest submissions, every third student's first answer
    wrong) graded through ``python -m pendlab_grader.batch --scheduler`` on a ``LocalCluster``
-   of 1 worker process and of 2 (one thread each). Goal on 2 cores: ≥ 1.6×, same scores.
+   of 1 worker process and of 2 (one thread each), over TLS with certificates made for the
+   run, as a course's cluster runs. Goal on 2 cores: ≥ 1.6×, same scores.
 2. The scheduler's own cost per task: empty tasks submitted and gathered one by one on the same
    2-worker cluster, and the 1-worker cluster's time per notebook against the local batch's
    (``--jobs 1``) on the same class.
@@ -33,13 +34,22 @@ def _nothing() -> None:
     return None
 
 
-def _cluster(workers: int):
+def _cluster(workers: int, tls: Path):
     from distributed import Client, LocalCluster
 
+    from pendlab_grader.classgrading.security import ROLES, course_security
+
+    every_role = course_security(tls, ROLES)
     cluster = LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        protocol="tls",
+        host="127.0.0.1",
+        security=every_role,
     )
-    return cluster, Client(cluster, set_as_default=False)
+    return cluster, Client(cluster, security=every_role, set_as_default=False)
 
 
 def scheduler_cost(client, tasks: int) -> float:
@@ -58,10 +68,13 @@ def main() -> None:
     parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
     args = parser.parse_args()
     grading.ONLY.extend(args.assignments)
-    from pendlab_grader.batch import grade_class
+    from pendlab_grader.classgrading import grade_class
+    from pendlab_grader.classgrading.certificates import make_certificates
 
     with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
         course = grading.make_course(Path(tmp) / "class", plain=False)
+        tls = Path(tmp) / "tls"
+        make_certificates(tls)
         for index in range(args.students):
             for assignment in grading.assignments():
                 nb = grading.honest(course, assignment, wrong=index % 3 == 1)
@@ -71,12 +84,12 @@ def main() -> None:
         local = grade_class(course, jobs=1, progress=None)
         results, costs = {}, {}
         for workers in (1, 2):
-            cluster, client = _cluster(workers)
+            cluster, client = _cluster(workers, tls)
             try:
                 shutil.rmtree(course / "autograded", ignore_errors=True)
                 started = time.perf_counter()
                 results[workers] = grade_class(
-                    course, scheduler=cluster.scheduler_address, progress=None
+                    course, scheduler=cluster.scheduler_address, tls=tls, progress=None
                 )
                 results[workers].seconds = time.perf_counter() - started
                 if workers == 2:

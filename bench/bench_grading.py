@@ -195,7 +195,7 @@ def class_batch(tmp: Path, students: int) -> None:
     """The class three ways, on one machine: a process per submission, the batch on 1 and on
     every core. The goals: the batch on one worker ≥ 3× faster than a process per submission,
     and on 2 cores ≥ 1.6× faster than on one, all with the same scores."""
-    from pendlab_grader.batch import grade_class
+    from pendlab_grader.classgrading import grade_class
 
     course = make_course(tmp / "class", plain=False)
     for index in range(students):

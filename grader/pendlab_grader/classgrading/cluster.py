@@ -1,11 +1,14 @@
-"""Grade a class on a Dask cluster: one task per submission, graded where a worker runs.
+"""The Dask engine: one task per submission, graded where a worker of the cluster runs.
 
-``python -m pendlab_grader.batch --scheduler tcp://host:8786`` hands each (assignment, student)
-pair to the Dask scheduler at that address as one task. A worker runs it with the same sandboxed
-pipeline and course configuration as the local batch (:mod:`pendlab_grader.batch`): the first
-task a worker process gets starts nbgrader's API for the course there, and every later one
-reuses it. The task returns the submission's outcome (whether it was graded, the time, the
-message and the score line), and the batch prints its progress and summary as it does locally.
+``python -m pendlab_grader.batch --scheduler tls://host:8786`` hands each (assignment, student)
+pair to the Dask scheduler at that address as one task, :func:`~.worker.grade`: a worker runs
+the same sandboxed pipeline with the same course configuration as a process of the local pool
+(the first task a worker process gets makes it the course's grader, and every later one reuses
+it), and the task returns the submission's :class:`~.outcome.Outcome`.
+
+The batch reaches the scheduler over TLS with the course's certificates, and the scheduler and
+the workers accept nobody without one (:mod:`~pendlab_grader.classgrading.security`); a plain
+``tcp://`` scheduler is refused unless asked for explicitly.
 
 What the workers must have:
 
@@ -24,12 +27,12 @@ What the workers must have:
 
 Faults are Dask's to handle: the tasks of a worker that dies run again on another (a submission
 is graded with ``--force``, so a second run replaces whatever the first had written), and a
-task whose workers keep dying is reported as that submission's failure. If the scheduler goes
+task whose workers keep dying is reported as that submission's loss. If the scheduler goes
 away, the batch stops and says which submissions were not graded.
 
-A worker grades one submission at a time (the sandbox's spare child and nbgrader's API are the
-process's own); start workers with one thread each and as many processes as cores, e.g.
-``dask worker tcp://host:8786 --nworkers 8 --nthreads 1``.
+A worker grades one submission at a time (the sandbox's spare child and nbgrader's state are
+the process's own); start workers with one thread each and as many processes as cores
+(:func:`~.security.worker_command`).
 """
 
 from __future__ import annotations
@@ -38,16 +41,20 @@ import contextlib
 import hashlib
 import os
 import socket
-import threading
+import ssl
 from collections.abc import Iterator
 from concurrent.futures import CancelledError
 from pathlib import Path
+
+from . import worker
+from .outcome import Outcome, Status
+from .security import scheduler_security, worker_command
 
 __all__ = ["ClusterError", "check_workers", "connect", "fingerprint", "grade_on_cluster"]
 
 
 class ClusterError(RuntimeError):
-    """The cluster cannot grade this course: unreachable, no workers, or workers that differ."""
+    """The cluster cannot grade this course: refused, unreachable, lost, or its workers differ."""
 
 
 def fingerprint() -> dict[str, str]:
@@ -69,10 +76,13 @@ def _worker_report(course: str) -> dict[str, str | bool]:
     return {**fingerprint(), "sees_course": seen, "host": socket.gethostname()}
 
 
-def check_workers(client, course: str | os.PathLike, db_url: str = "") -> int:
+def check_workers(
+    client, course: str | os.PathLike, db_url: str = "", tls: str | os.PathLike = ""
+) -> int:
     """Refuse a cluster whose workers cannot grade `course` as this process would.
 
-    `db_url` is the course's gradebook: a SQLite one refuses workers on other machines.
+    `db_url` is the course's gradebook: a SQLite one refuses workers on other machines. `tls`
+    is the course's certificates directory, named in the command line to start a worker.
 
     Returns
     -------
@@ -88,28 +98,29 @@ def check_workers(client, course: str | os.PathLike, db_url: str = "") -> int:
     """
     course = str(Path(course).resolve())
     reports = client.run(_worker_report, course)
+    address = client.scheduler.address
     if not reports:
         raise ClusterError(
-            f"the scheduler at {client.scheduler.address} has no workers: start some with "
-            f"`dask worker {client.scheduler.address} --nthreads 1`"
+            f"the scheduler at {address} has no workers: start some with "
+            f"`{worker_command(address, tls)}`"
         )
     ours = fingerprint()
     problems = []
-    for worker, report in sorted(reports.items()):
+    for name, report in sorted(reports.items()):
         if not report["sees_course"]:
             problems.append(
-                f"{worker} does not see the course at {course} (share it at the same path)"
+                f"{name} does not see the course at {course} (share it at the same path)"
             )
         if db_url.startswith("sqlite") and report["host"] != socket.gethostname():
             problems.append(
-                f"{worker} runs on {report['host']}, and the gradebook is SQLite ({db_url}), "
+                f"{name} runs on {report['host']}, and the gradebook is SQLite ({db_url}), "
                 "which workers on other machines cannot share: set c.CourseDirectory.db_url "
                 "in nbgrader_config.py to a PostgreSQL database"
             )
         theirs = {key: report[key] for key in ours}
         if theirs != ours:
             problems.append(
-                f"{worker} has pendlab {theirs['version']} (source {theirs['digest']}), "
+                f"{name} has pendlab {theirs['version']} (source {theirs['digest']}), "
                 f"this batch {ours['version']} (source {ours['digest']})"
             )
     if problems:
@@ -121,27 +132,28 @@ def check_workers(client, course: str | os.PathLike, db_url: str = "") -> int:
     return len(reports)
 
 
-#: A worker process's nbgrader API is made for one course and used by one task at a time.
-_WORKER_LOCK = threading.Lock()
-_WORKER_COURSE: str | None = None
-
-
-def _grade_on_worker(course: str, assignment: str, student: str):
-    """The task: grade one submission on this worker (see :func:`batch._grade_one`)."""
-    global _WORKER_COURSE
-    from . import batch
-
-    with _WORKER_LOCK:
-        if course != _WORKER_COURSE:
-            batch._start_worker(course)
-            _WORKER_COURSE = course
-        return batch._grade_one(assignment, student)
-
-
-def connect(scheduler: str, course: str | os.PathLike, db_url: str = ""):
+def connect(
+    scheduler: str,
+    course: str | os.PathLike,
+    db_url: str = "",
+    *,
+    tls: str | os.PathLike,
+    insecure_plain_tcp: bool = False,
+):
     """A Dask client of the scheduler at `scheduler` whose workers can grade `course`.
 
-    `db_url` is the course's gradebook (see :func:`check_workers`).
+    Parameters
+    ----------
+    scheduler : str
+        ``tls://host:port``, or ``tcp://host:port`` with `insecure_plain_tcp`.
+    course : path
+        The course directory.
+    db_url : str
+        The course's gradebook (see :func:`check_workers`).
+    tls : path
+        The course's certificates directory (:mod:`~.security`).
+    insecure_plain_tcp : bool
+        Accept a plain ``tcp://`` scheduler: no encryption, no authentication.
 
     Returns
     -------
@@ -151,36 +163,61 @@ def connect(scheduler: str, course: str | os.PathLike, db_url: str = ""):
     Raises
     ------
     ClusterError
-        If the scheduler cannot be reached, or :func:`check_workers` refuses its workers.
+        If the address is refused (plain TCP not asked for, the certificates missing), the
+        scheduler cannot be reached or does not accept the course's certificate, or
+        :func:`check_workers` refuses its workers.
     """
     from distributed import Client
 
     try:
-        client = Client(scheduler, timeout="30s", set_as_default=False)
+        security = scheduler_security(scheduler, tls, insecure_plain_tcp=insecure_plain_tcp)
+    except (ValueError, FileNotFoundError) as error:
+        raise ClusterError(str(error)) from None
+    try:
+        client = Client(scheduler, security=security, timeout="30s", set_as_default=False)
     except (OSError, TimeoutError) as error:
+        refused = _tls_failure(error)
+        if refused is not None:
+            raise ClusterError(
+                f"the Dask scheduler at {scheduler} and this batch do not accept each other's "
+                f"certificate ({refused}): start the scheduler and the workers with the "
+                f"course's certificates in {tls}"
+            ) from None
         raise ClusterError(f"cannot reach the Dask scheduler at {scheduler}: {error}") from None
     try:
-        return client, check_workers(client, course, db_url)
+        return client, check_workers(client, course, db_url, tls)
     except BaseException:
         client.close()
         raise
 
 
-def grade_on_cluster(
-    client, course: Path, pairs: list[tuple[str, str]]
-) -> Iterator[tuple[tuple[str, str], object]]:
-    """Grade `pairs` through `client`; yield (pair, outcome) as each is done; close `client`.
+def _tls_failure(error: BaseException) -> ssl.SSLError | None:
+    """The TLS handshake's error behind `error` (Dask wraps it in a closed comm), if any."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        if isinstance(error, ssl.SSLError):
+            return error
+        seen.add(id(error))
+        error = error.__cause__ or error.__context__
+    return None
 
-    An outcome is what :func:`batch._grade_one` returns, or the exception its task raised. If
-    the scheduler goes away, a :class:`ClusterError` names the pairs not graded.
+
+def grade_on_cluster(client, course: Path, pairs: list[tuple[str, str]]) -> Iterator[Outcome]:
+    """Grade `pairs` through `client`; yield each outcome as it is done; close `client`.
+
+    Raises
+    ------
+    ClusterError
+        If the scheduler goes away, naming the pairs not graded.
+
     Closing the generator cancels the tasks not yet done.
     """
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
 
     address = client.scheduler.address
     with client:
         futures = {
-            client.submit(_grade_on_worker, str(course), *pair, key=_key(pair), pure=False): pair
+            client.submit(worker.grade, str(course), *pair, key=_key(pair), pure=False): pair
             for pair in pairs
         }
         done: set[tuple[str, str]] = set()
@@ -193,10 +230,14 @@ def grade_on_cluster(
                     # CancelledError: the client cancels every future when it loses the
                     # scheduler, and nothing else cancels them while the batch runs.
                     raise
-                except Exception as error:  # the task failed: this submission alone is lost
-                    outcome = error
+                except KilledWorker as error:
+                    reason = f"every Dask worker that graded it died ({error})"
+                    outcome = Outcome(*pair, Status.LOST, reason=reason)
+                except Exception as error:  # worker.grade raises for no submission
+                    reason = f"its task failed on a Dask worker: {type(error).__name__}: {error}"
+                    outcome = Outcome(*pair, Status.LOST, reason=reason)
                 done.add(pair)
-                yield pair, outcome
+                yield outcome
         except (OSError, TimeoutError, CancelledError) as error:
             left = [f"{a} {s}" for a, s in pairs if (a, s) not in done]
             why = getattr(error, "reason", None) or error
