@@ -1,14 +1,20 @@
-"""The child imports exactly the pendlab the grader imported, however pendlab is installed.
+"""The child imports exactly the pendlab the grader imported, however pendlab is installed, and
+of the grader only its sandbox, however the grader is installed.
 
 Three layouts, each a fresh environment whose third-party packages are this one's (a ``.pth``
-line; pendlab itself is not among them) and each graded with ``python -m nbgrader autograde``
-from a course directory, the solutions submitted:
+line; neither pendlab nor the grader is among them) and each graded with
+``python -m nbgrader autograde`` from a course directory, the solutions submitted:
 
-- an editable install from another directory (setuptools' import finder, not on ``sys.path``);
-- a regular install in ``site-packages``, as a wheel leaves it;
+- editable installs of both from another directory (setuptools' import finders, not on
+  ``sys.path``);
+- regular installs of both in ``site-packages``, as wheels leave them: the grader's package
+  lies in the environment the child is given, and must be hidden there;
 - a course directory holding its own copy of pendlab, next to an editable install of a *broken*
   copy elsewhere: the grader imports the course's (``-m`` puts the course first on the path),
   and so must the child — the broken one would fail every check.
+
+A child that could import any of the grader but its sandbox would make the sandbox refuse to
+start (:mod:`pendlab_grader.sandbox.confine`), so full marks also say it could not.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ FINDER = """
 import sys
 from importlib.machinery import PathFinder
 
-MAPPING = {{"pendlab": {path!r}}}
+MAPPING = {mapping!r}
 
 
 class _Finder:
@@ -63,39 +69,50 @@ def environment(where: Path) -> Path:
         text=True,
     ).stdout.strip()
     (Path(purelib) / "_course_packages.pth").write_text(f"{SITE}\n")
-    found = subprocess.run([python, "-c", "import pendlab"], capture_output=True, cwd=where)
-    assert found.returncode != 0, "the fresh environment must not see this checkout's pendlab"
+    for package in SOURCES:
+        found = subprocess.run([python, "-c", f"import {package}"], capture_output=True, cwd=where)
+        assert found.returncode != 0, (
+            f"the fresh environment must not see this checkout's {package}"
+        )
     return Path(purelib)
 
 
-def editable(purelib: Path, package: Path) -> None:
-    """What ``pip install -e`` with setuptools leaves: a finder mapping pendlab to `package`."""
-    (purelib / "__editable___pendlab_test_finder.py").write_text(FINDER.format(path=str(package)))
-    (purelib / "__editable__.pendlab-test.pth").write_text(
-        "import __editable___pendlab_test_finder; __editable___pendlab_test_finder.install()\n"
+#: Where each distribution's package lives in the checkout, and its name on an index.
+SOURCES = {"pendlab": ROOT / "pendlab", "pendlab_grader": ROOT / "grader" / "pendlab_grader"}
+DISTRIBUTIONS = {"pendlab": "pendlab", "pendlab_grader": "pendlab-grader"}
+
+
+def editable(purelib: Path, packages: dict[str, Path], name: str = "test") -> None:
+    """What ``pip install -e`` with setuptools leaves: a finder mapping each package name to
+    its directory in `packages`."""
+    mapping = {package: str(path) for package, path in packages.items()}
+    (purelib / f"__editable___{name}_finder.py").write_text(FINDER.format(mapping=mapping))
+    (purelib / f"__editable__.{name}.pth").write_text(
+        f"import __editable___{name}_finder; __editable___{name}_finder.install()\n"
     )
 
 
-def wheel_install(purelib: Path) -> None:
-    """What installing pendlab's wheel leaves in site-packages: the package and its dist-info."""
+def wheel_install(purelib: Path, package: str) -> None:
+    """What installing a wheel leaves in site-packages: the package and its dist-info."""
     shutil.copytree(
-        ROOT / "pendlab", purelib / "pendlab", ignore=shutil.ignore_patterns("__pycache__")
+        SOURCES[package], purelib / package, ignore=shutil.ignore_patterns("__pycache__")
     )
-    info = purelib / "pendlab-0.1.0.dist-info"
+    info = purelib / f"{package}-0.1.0.dist-info"
     info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: pendlab\nVersion: 0.1.0\n")
+    metadata = f"Metadata-Version: 2.1\nName: {DISTRIBUTIONS[package]}\nVersion: 0.1.0\n"
+    (info / "METADATA").write_text(metadata)
     (info / "INSTALLER").write_text("pip\n")
     (info / "RECORD").write_text("")
 
 
-def copy_package(destination: Path, *, broken: bool = False) -> Path:
-    package = destination / "pendlab"
-    shutil.copytree(ROOT / "pendlab", package, ignore=shutil.ignore_patterns("__pycache__"))
+def copy_package(destination: Path, package: str = "pendlab", *, broken: bool = False) -> Path:
+    copy = destination / package
+    shutil.copytree(SOURCES[package], copy, ignore=shutil.ignore_patterns("__pycache__"))
     if broken:
-        (package / "grading" / "sandbox" / "child.py").write_text(
+        (copy / "__init__.py").write_text(
             "raise SystemExit('this is not the pendlab the grader imported')\n"
         )
-    return package
+    return copy
 
 
 def full_marks(course: Path, venv: Path) -> None:
@@ -141,19 +158,25 @@ def full_marks(course: Path, venv: Path) -> None:
 
 def test_an_editable_install_from_another_directory(tmp_path):
     purelib = environment(tmp_path / "env")
-    editable(purelib, copy_package(tmp_path / "other-clone"))
+    clone = tmp_path / "other-clone"
+    editable(purelib, {"pendlab": copy_package(clone)})
+    editable(
+        purelib, {"pendlab_grader": copy_package(clone / "grader", "pendlab_grader")}, "grader"
+    )
     full_marks(copy_course(tmp_path / "course"), tmp_path / "env")
 
 
 def test_a_regular_install_in_site_packages(tmp_path):
     purelib = environment(tmp_path / "env")
-    wheel_install(purelib)
+    wheel_install(purelib, "pendlab")
+    wheel_install(purelib, "pendlab_grader")
     full_marks(copy_course(tmp_path / "course"), tmp_path / "env")
 
 
 def test_a_course_directory_with_its_own_copy(tmp_path):
     purelib = environment(tmp_path / "env")
-    editable(purelib, copy_package(tmp_path / "other-clone", broken=True))
+    editable(purelib, {"pendlab": copy_package(tmp_path / "other-clone", broken=True)})
+    wheel_install(purelib, "pendlab_grader")
     course = copy_course(tmp_path / "course")
     copy_package(course)
     full_marks(course, tmp_path / "env")

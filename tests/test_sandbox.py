@@ -8,6 +8,7 @@ import os
 import shutil
 import sqlite3
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +65,23 @@ def test_wire_format_keeps_non_finite_floats_complex_arrays_and_containers():
 def test_wire_format_carries_params():
     p = Params(M=0.5, m=0.2, l=0.3, b=0.1)
     assert roundtrip(p) == p
+
+
+def test_wire_format_packs_a_short_list_of_numbers_arrays_and_params():
+    x, K, p = np.array([0.1, -0.0, np.nan, 3.0]), np.array([[1.0, 2.0, 30.0, 4.0]]), PRESETS["B"]
+    value = [x, -math.inf, p, K.astype(np.float32)]
+    assert set(encode(value)) == {"$k"}
+    back = roundtrip(value)
+    np.testing.assert_array_equal(back[0], x)
+    assert math.copysign(1.0, back[0][1]) == -1.0
+    assert back[1] == -math.inf
+    assert back[2] == p
+    assert back[3].dtype == np.float64
+    np.testing.assert_array_equal(back[3], K)
+    back[0][0] = 5.0  # a copy of its own
+    for unpacked in ([1, 2.0], [True], [x] * 17, [np.zeros(65)], [np.zeros((2, 2, 2))], []):
+        assert "$k" not in str(encode(unpacked))
+        assert str(roundtrip(unpacked)) == str(unpacked)
 
 
 def test_wire_format_refuses_objects_that_are_not_plain_data():
@@ -135,9 +153,15 @@ def test_wire_format_registers_a_class_once_under_a_tag_of_its_own(cls, tag):
         b'{"$m": {"v": {"$a": ["|O", [1], ""]}}}',
         b'{"$m": {"v": {"$f": "big"}}}',
         b'{"$m": {"v": {"a": 1, "b": 2}}}',
-        b'{"$m": {"v": {"$p": {"$d": [["M", -1], ["m", 1], ["l", 1], ["g", 9.8], ["b", 0]]}}}}',
-        b'{"$m": {"v": {"$p": {"$d": [["M", 1], ["m", 1], ["l", 1], ["g", 9.8]]}}}}',
-        b'{"$m": {"v": {"$p": [1, 1, 1, 9.8, 0]}}}',
+        b'{"$m": {"v": {"$p": [-1, 1, 1, 9.8, 0]}}}',
+        b'{"$m": {"v": {"$p": [1, 1, 1, 9.8]}}}',
+        b'{"$m": {"v": {"$p": [1, 1, 1, 9.8, [0]]}}}',
+        b'{"$m": {"v": {"$k": ["f;f", "AAAAAAAA8D8="]}}}',
+        b'{"$m": {"v": {"$k": ["a0", ""]}}}',
+        b'{"$m": {"v": {"$k": ["a9,9", "AAAAAAAA8D8="]}}}',
+        b'{"$m": {"v": {"$k": ["x", "AAAAAAAA8D8="]}}}',
+        b'{"$m": {"v": {"$k": ["p", "AAAAAAAA8D8AAAAAAADwPwAAAAAAAPA/AAAAAAAA8P8AAAAAAAAAAA=="]}}}',
+        b'{"$m": {"v": {"$p": {"$d": [["M", 1], ["m", 1], ["l", 1], ["g", 9.8], ["b", 0]]}}}}',
     ],
 )
 def test_wire_format_rejects_malformed_messages(line):
@@ -294,10 +318,23 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         "    import pendlab\n"
         "    return lambda x: pendlab.simulate('A', x, 1.0).t[-1]\n"
         "def count():\n    return len(SEEN)\n"
+        "def made_of_pieces(p, u_max):\n"
+        "    gain = piece_gain(p)\n"
+        "    return lambda x: min(max(-gain * piece_angle(x), -u_max), u_max)\n"
     ]
+    asked = []
+
+    def piece_gain(args, kwargs, deadline):
+        asked.append("gain")
+        return 3.0
+
+    def piece_angle(args, kwargs, deadline):
+        asked.append("angle")
+        return float(args[0][2])
+
     with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         ns = box.namespace()
-        rules = {"assignment": "08-swing-up", "bind": [], "withhold": "not here"}
+        rules = {"bind": {}, "withhold": "not here"}
         controller = ns.call_bound("make", [2.0, 20.0], **rules, returns_function=True)
         assert callable(controller)
         assert "returned by" in repr(controller)
@@ -312,6 +349,22 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         assert forces.shape == (50,)
         assert forces[0] == pytest.approx(-0.2)
         assert ns["count"]() == 51
+        # a controller made of the grader's pieces asks the grader for them at every call,
+        # in its run as in the calls of it that come later
+        pieces = {"piece_gain": piece_gain, "piece_angle": piece_angle}
+        built = ns.call_bound(
+            "made_of_pieces",
+            [PRESETS["A"], 20.0],
+            bind=pieces,
+            withhold=None,
+            returns_function=True,
+        )
+        assert asked == ["gain"]
+        assert built([0.0, 0.0, 0.5, 0.0]) == pytest.approx(-1.5)
+        forces = built.forces_asked(PRESETS["A"], [0.0, 0.0, 0.1, 0.0], 0.01, 20, 20.0)
+        assert forces.shape == (20,)
+        assert forces[0] == pytest.approx(-0.3)
+        assert asked == ["gain"] + ["angle"] * 21
         # without returns_function a returned function is not plain data
         with pytest.raises(StudentError, match="numbers or numpy arrays"):
             ns.call_bound("make", [2.0, 20.0], **rules)
@@ -320,6 +373,205 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         box.restart()
         with pytest.raises(StudentError, match="restarted since"):
             controller(np.zeros(4))
+
+
+CALLING_BACK = """
+import inspect, os
+import numpy as np
+KEPT = []
+def double_of_helper(x):
+    return 2 * helper(x)
+def keep_helper(x):
+    KEPT.append(helper)
+    return 0
+def kept_helper(x):
+    return KEPT[0](x)
+def what_helper_is(x):
+    return [type(helper).__name__, helper.__name__, "helper" in globals()]
+def helper_raises(x):
+    try:
+        helper(x)
+    except ValueError as error:
+        return "ValueError: " + str(error)
+def many_helpers(n):
+    for _ in range(n):
+        helper(1.0)
+    return n
+def giant_request(n):
+    return helper(np.zeros(n))
+def pipelined(x):
+    ask = inspect.getclosurevars(helper).nonlocals["ask"]
+    out = inspect.getclosurevars(inspect.getclosurevars(ask).nonlocals["send"]).nonlocals
+    line = b'{"$m":{"op":"callback","name":"helper","args":[1.0]}}\\n'
+    out["channel_out"].write(line * 2)
+    out["channel_out"].flush()
+    return helper(x)
+def helper(x):
+    return "the student's own helper"
+"""
+
+
+def test_a_bound_function_runs_in_the_grader_and_only_during_the_call_that_binds_it():
+    ran = []
+
+    def helper(args, kwargs, deadline):
+        ran.append((os.getpid(), args, kwargs))
+        if args[0] == "bad":
+            raise ValueError("the grader's helper refuses that")
+        if args[0] == "opaque":
+            return object()
+        return args[0] + 1
+
+    bind = {"helper": helper}
+    with Sandbox([CALLING_BACK], limits=LIMITS, timeouts=FAST) as box:
+        ns = box.namespace()
+        assert ns.call_bound("double_of_helper", [3.0], bind=bind, withhold=None) == 8.0
+        assert ran == [(os.getpid(), [3.0], {})], "it ran here, in the grader's process"
+        kind, name, bound = ns.call_bound("what_helper_is", [0], bind=bind, withhold=None)
+        assert (kind, name, bound) == ("function", "helper", True)
+        message = ns.call_bound("helper_raises", ["bad"], bind=bind, withhold=None)
+        assert message == "ValueError: the grader's helper refuses that"
+        with pytest.raises(StudentError, match="does not send"):
+            ns.call_bound("double_of_helper", ["opaque"], bind=bind, withhold=None)
+        # After the call the student's own helper is back, and a stand-in kept from a call
+        # reaches the grader's version no more.
+        assert ns["double_of_helper"](1) == "the student's own helper" * 2
+        assert ns.call_bound("keep_helper", [0], bind=bind, withhold=None) == 0
+        with pytest.raises(StudentError, match="not bound here"):
+            ns["kept_helper"](1.0)
+        assert ns.call_bound("many_helpers", [2000], bind=bind, withhold=None) == 2000
+        assert len(ran) == 2003
+
+
+@pytest.mark.slow
+def test_a_child_that_breaks_the_rules_of_its_requests_loses_the_call():
+    bind = {"helper": lambda args, kwargs, deadline: 1.0}
+    with Sandbox([CALLING_BACK], limits=LIMITS, timeouts=FAST) as box:
+        for name, arg in [("pipelined", 1.0), ("giant_request", 200_000)]:
+            box.ensure_alive()
+            ns = box.namespace()
+            with pytest.raises(StudentError) as raised:
+                ns.call_bound(name, [arg], bind=bind, withhold=None)
+            assert type(raised.value).__name__ == "ProtocolError", (name, raised.value)
+        assert box.restarts == 1
+        box.ensure_alive()
+        assert box.namespace().call_bound("many_helpers", [3], bind=bind, withhold=None) == 3
+
+
+@pytest.mark.slow
+def test_the_grader_serving_requests_does_not_extend_a_call():
+    def slow_helper(args, kwargs, deadline):
+        time.sleep(0.2)
+        return 1.0
+
+    with Sandbox([CALLING_BACK], limits=LIMITS, timeouts=FAST) as box:
+        started = time.monotonic()
+        with pytest.raises(StudentError) as raised:
+            box.namespace().call_bound(
+                "many_helpers", [1000], bind={"helper": slow_helper}, withhold=None
+            )
+        assert type(raised.value).__name__ == "TimeoutError"
+        assert time.monotonic() - started < FAST.call_timeout + 1.0
+
+
+def test_a_run_of_the_graders_version_ends_at_the_deadline_of_the_call_that_asked():
+    from pendlab_grader import reference
+
+    run = reference.served("01-nonlinear-model", ["simulate_open_loop"])["simulate_open_loop"]
+    started = time.monotonic()
+    with pytest.raises(reference.OutOfTime):
+        run([PRESETS["A"], [0.0, 0.0, 0.1, 0.0], np.array([0.0, 1e7])], {}, started + 0.5)
+    assert time.monotonic() - started < 2.0
+    sampled = reference.served("07-sampled-control", ["simulate_sampled"])["simulate_sampled"]
+    with pytest.raises(ValueError, match="at most"):
+        sampled([PRESETS["A"], np.zeros((1, 4)), [0.0] * 4, 0.01, 10**9], {}, math.inf)
+
+
+@pytest.mark.slow
+def test_a_student_asking_the_grader_for_an_endless_run_loses_only_the_call():
+    from pendlab_grader import reference
+
+    cells = [
+        "import numpy as np\n"
+        "def forever(p):\n"
+        "    return simulate_open_loop(p, np.array([0.0, 0.0, 3.0, 0.0]), np.array([0.0, 1e9]))\n"
+        "def fine():\n    return 1\n"
+    ]
+    bind = reference.served("01-nonlinear-model", ["simulate_open_loop"])
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
+        started = time.monotonic()
+        with pytest.raises(StudentError) as raised:
+            box.namespace().call_bound("forever", [PRESETS["A"]], bind=bind, withhold=None)
+        assert type(raised.value).__name__ == "TimeoutError"
+        assert time.monotonic() - started < FAST.call_timeout + 1.0
+        box.ensure_alive()
+        assert box.namespace()["fine"]() == 1
+
+
+def test_the_child_holds_no_grader_but_its_sandbox():
+    cells = [
+        "import importlib, os, sys, pendlab_grader\n"
+        "def grader():\n"
+        "    found = []\n"
+        "    for name in ('reference', 'checks', 'secret', 'base', 'ex01_nonlinear_model',\n"
+        "                 'swing_up', 'autograde'):\n"
+        "        try:\n"
+        "            importlib.import_module('pendlab_grader.' + name)\n"
+        "        except ImportError:\n"
+        "            continue\n"
+        "        found.append(name)\n"
+        "    entries = sorted({e for d in pendlab_grader.__path__ for e in os.listdir(d)})\n"
+        "    loaded = sorted(m for m in sys.modules if m.startswith('pendlab_grader')\n"
+        "                    and not m.startswith('pendlab_grader.sandbox'))\n"
+        "    return [found, entries, loaded, os.path.exists("
+        + repr(confine.grader_paths()[0])
+        + ")]\n"
+    ]
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
+        found, entries, loaded, real = box.namespace()["grader"]()
+    assert found == []
+    assert entries == ["sandbox"]
+    assert loaded == ["pendlab_grader"], "the namespace package alone"
+    assert not real
+
+
+def test_a_grader_inside_a_bound_environment_is_hidden(monkeypatch, tmp_path):
+    site = tmp_path / "site-packages"
+    grader = site / "pendlab_grader"
+    (grader / "sandbox").mkdir(parents=True)
+    monkeypatch.setattr(confine, "runtime_directory", lambda: str(grader / "sandbox"))
+    monkeypatch.setattr(sys, "path", [*sys.path, str(site), str(grader)])
+    monkeypatch.chdir("/")
+    plan = confine.layout()
+    assert plan.hidden == [str(grader)]
+    enclosing = [b for b in plan.binds if str(site) == b or str(site).startswith(b + "/")]
+    assert enclosing, "the environment is bound"
+    assert not [b for b in plan.binds if b.startswith(str(grader))], "nothing inside it is"
+    command = confine.bwrap_command(
+        plan, ["python"], env={}, tmpfs_bytes=1 << 20, bwrap="bwrap", as_root=False
+    )
+    bound = command.index(enclosing[0], command.index("--ro-bind"))
+    hide = command.index(str(grader), bound + 1)
+    assert command[hide - 1] == "--tmpfs"
+    assert command[hide + 1 : hide + 3] == ["--remount-ro", str(grader)]
+    runtime = command.index(confine.RUNTIME)
+    assert command[runtime - 2 : runtime] == ["--ro-bind", plan.runtime]
+
+
+def test_refuses_to_run_when_the_child_could_import_the_grader(monkeypatch):
+    real_layout = confine.layout
+    grader = confine.grader_paths()[0]
+
+    def leaky_layout():
+        layout = real_layout()
+        layout.binds.append(os.path.dirname(grader))
+        return layout
+
+    monkeypatch.setattr(confine, "layout", leaky_layout)
+    box = Sandbox(["x = 1"], limits=LIMITS, timeouts=FAST)
+    with pytest.raises(SandboxUnavailable, match="not confined"):
+        box.start()
+    box.close()
 
 
 def test_a_students_class_named_params_does_not_come_back_as_params():

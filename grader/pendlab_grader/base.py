@@ -68,8 +68,10 @@ class Answers:
         The grader's versions of the assignment's other graded functions are bound in the
         student's namespace for the call (a mistake in one costs only its own points), and
         where `name` builds a loop pendlab's simulation functions are withheld
-        (:mod:`pendlab_grader.reference`). In the sandboxed grader the namespace does both in
-        the confined child; in the student's kernel they happen here.
+        (:mod:`pendlab_grader.reference`). In the sandboxed grader the confined child binds
+        stand-ins, and the grader's versions run here when the student's code calls them
+        (:func:`pendlab_grader.reference.served`): they never enter the child. Called on a
+        plain namespace, both happen here.
 
         With `returns_function`, a function that `name` returns (exercise 8's controller) is
         returned so that each of its calls runs under the same rules; in the sandboxed grader it
@@ -87,16 +89,10 @@ class Answers:
         message = reference.loop_message(self.assignment, name)
         remote = getattr(self._namespace, "call_bound", None)
         if remote is not None:
+            served = reference.served(self.assignment, others)
             if returns_function:
-                return remote(
-                    name,
-                    args,
-                    assignment=self.assignment,
-                    bind=others,
-                    withhold=message,
-                    returns_function=True,
-                )
-            return remote(name, args, assignment=self.assignment, bind=others, withhold=message)
+                return remote(name, args, bind=served, withhold=message, returns_function=True)
+            return remote(name, args, bind=served, withhold=message)
         from pendlab.simulation import withheld
 
         bindable = self._namespace if isinstance(self._namespace, MutableMapping) else {}

@@ -3,21 +3,26 @@
 A check grades one function. Where that function calls another graded function of the
 student's — exercise 1's simulation calls ``invpend``, exercise 4's ``largest_angle`` calls
 ``simulate_saturated`` — the check runs with the grader's version of the other function bound
-in the student's namespace (:func:`bound`), so that one mistake costs only its own points.
+in the student's namespace, so that one mistake costs only its own points.
 
-These versions work only while they are bound for a check: called directly, from a student's
-own code, they refuse (:class:`ReferenceUnavailable`), so that they cannot stand in for the
-student's answer. And while a check calls a function that builds a loop, pendlab's simulation
-functions are withheld (:func:`pendlab.simulation.withheld`): the exercise asks for the loop to be
-built with python-control or ``solve_ivp``.
+In the sandboxed grader these versions never enter the child that runs the student's code: the
+child binds stand-ins, and the grader runs its version in its own process when one is called
+(:func:`served`, :mod:`pendlab_grader.sandbox.callbacks`), each run ending at the deadline of
+the call that asked for it. On a namespace of the grader's own process (:func:`bound`) they are
+bound themselves, and work only while bound for a check: called directly, they refuse
+(:class:`ReferenceUnavailable`). And while a check calls a function that builds a loop,
+pendlab's simulation functions are withheld (:func:`pendlab.simulation.withheld`): the exercise
+asks for the loop to be built with python-control or ``solve_ivp``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import contextvars
+import dataclasses
 import functools
 import math
+import time
 from collections.abc import Callable, Iterator, MutableMapping, Sequence
 from typing import Any
 
@@ -35,13 +40,19 @@ from pendlab_grader.swing_up import controller as swing
 __all__ = [
     "LOOP_FUNCTIONS",
     "REFERENCES",
+    "OutOfTime",
     "ReferenceUnavailable",
     "bound",
     "loop_message",
+    "served",
 ]
 
 _active: contextvars.ContextVar[frozenset[str]] = contextvars.ContextVar(
     "pendlab_bound_references", default=frozenset()
+)
+#: The ``time.monotonic()`` by which the call that asked for a run must end (:func:`served`).
+_deadline: contextvars.ContextVar[float] = contextvars.ContextVar(
+    "pendlab_reference_deadline", default=math.inf
 )
 
 
@@ -65,8 +76,38 @@ def _reference(name: str) -> Callable[[Callable], Callable]:
     return wrap
 
 
-#: When the grader's loops stop: the rod falls, or the run diverges.
-STOPS = Stops()
+class OutOfTime(TimeoutError):
+    """A run of the grader's version outlasted the call of the student's that asked for it."""
+
+
+@dataclasses.dataclass(frozen=True)
+class _TimedStops(Stops):
+    """:class:`~pendlab.simulation.reference.Stops` that also end a run served for a call, at
+    that call's deadline: the student chooses the horizon and the gain, which may make a run
+    arbitrarily long."""
+
+    def reached(self, x):
+        _in_time()
+        return super().reached(x)
+
+    def events(self):
+        def in_time(_t, _x):
+            _in_time()
+            return 1.0
+
+        return (*super().events(), in_time)
+
+
+def _in_time() -> None:
+    if time.monotonic() >= _deadline.get():
+        raise OutOfTime("the grader's version ran out of the time of the call that asked for it")
+
+
+#: When the grader's loops stop: the rod falls, or the run diverges (or a served run is out of
+#: time).
+STOPS = _TimedStops()
+#: The open-loop rod followed through its swings (or until a served run is out of time).
+SWINGS = _TimedStops(fall=FOLLOW_SWINGS.fall, r_max=FOLLOW_SWINGS.r_max)
 
 
 def _upright(p):
@@ -81,7 +122,9 @@ def _gain(K) -> np.ndarray:
 def _until_fall(p, K, x0, t, *, u_max=None, atol):
     """The grader's loop u = sat(−K x) at the times t (RK45, rtol = 1e-8), stopped when the rod
     falls: a lost rod is not followed, so fewer columns come back."""
-    run = reference_run(p, x0, t, K=K, u_max=u_max, method="RK45", rtol=1e-8, atol=atol)
+    run = reference_run(
+        p, x0, t, K=K, u_max=u_max, stops=STOPS, method="RK45", rtol=1e-8, atol=atol
+    )
     return run.x, run.u
 
 
@@ -97,7 +140,7 @@ def invpend(x, u, p):
 @_reference("simulate_open_loop")
 def simulate_open_loop(p, x0, t):
     """The unforced nonlinear model from x0 at the times t, (4, len(t))."""
-    run = reference_run(p, x0, t, stops=FOLLOW_SWINGS, method="RK45", rtol=1e-8, atol=1e-8)
+    run = reference_run(p, x0, t, stops=SWINGS, method="RK45", rtol=1e-8, atol=1e-8)
     return run.x
 
 
@@ -349,9 +392,16 @@ def discrete_lqr_gain(p, T, Q, R):
     return dlqr_sampled(p, T, Q, R)
 
 
+#: The most samples the grader's version of exercise 7's loop runs (a check asks for thousands):
+#: its run keeps every sample.
+MAX_SAMPLES = 1_000_000
+
+
 @_reference("simulate_sampled")
 def simulate_sampled(p, K, x0, T, n):
     """The sampled-data loop u_k = −K x_k, held: (X, U) at the n + 1 samples."""
+    if int(n) > MAX_SAMPLES:
+        raise ValueError(f"the grader's version runs at most {MAX_SAMPLES} samples, not {n}")
     return sampled_loop(p, K, x0, T, n)
 
 
@@ -368,6 +418,11 @@ def _state(x) -> np.ndarray:
     return np.array(x, dtype=float).reshape(4)
 
 
+#: The course's swing-up design (its defaults), made once: the controller's pieces are called at
+#: every sample.
+_DESIGN = swing.SwingUpDesign()
+
+
 @_reference("rod_energy")
 def rod_energy(x, p):
     """E = (2/3) m l² ω² + m g l cos φ."""
@@ -377,33 +432,46 @@ def rod_energy(x, p):
 @_reference("pumping_acceleration")
 def pumping_acceleration(x, p):
     """The course's pumping law a = n g sat(k Ê ω cos φ / ω₀)."""
-    return swing._pumping(_state(x), as_params(p), swing.SwingUpDesign())
+    return swing._pumping(_state(x), as_params(p), _DESIGN)
 
 
 @_reference("swing_up_force")
 def swing_up_force(x, p, u_max):
     """The force for the pumping acceleration with the cart centred, clipped."""
-    return swing._swing_up_force(_state(x), as_params(p), float(u_max), swing.SwingUpDesign())
+    return swing._swing_up_force(_state(x), as_params(p), float(u_max), _DESIGN)
 
 
 @_reference("balancing_gain")
 def balancing_gain(p):
     """Discrete LQR at 100 Hz with the course's weights."""
-    design = swing.SwingUpDesign()
-    return swing._balancing_gain(as_params(p), swing.SAMPLE_TIME, np.array(design.weights))
+    return swing._balancing_gain(as_params(p), swing.SAMPLE_TIME, np.array(_DESIGN.weights))
 
 
 @_reference("in_balancing_region")
 def in_balancing_region(x, K, u_max):
     """Within 0.5 rad of upright, where the gain's command is within the limit."""
-    region = swing.SwitchingRegion(swing.SwingUpDesign().switch_angle, _gain(K), float(u_max))
-    return bool(region._contains(_state(x)))
+    return bool(_region(_gain(K), float(u_max))._contains(_state(x)))
+
+
+#: The switching regions made for in_balancing_region: a controller asks about one gain and
+#: limit at every sample.
+_REGIONS: dict[tuple[bytes, float], swing.SwitchingRegion] = {}
+
+
+def _region(K: np.ndarray, u_max: float) -> swing.SwitchingRegion:
+    key = (K.tobytes(), u_max)
+    region = _REGIONS.get(key)
+    if region is None:
+        if len(_REGIONS) >= 64:
+            _REGIONS.clear()
+        region = _REGIONS[key] = swing.SwitchingRegion(_DESIGN.switch_angle, K.copy(), u_max)
+    return region
 
 
 @_reference("swing_up_controller")
 def swing_up_controller(p, u_max):
     """The course's reference swing-up as a function of the state."""
-    p, u_max, design = as_params(p), float(u_max), swing.SwingUpDesign()
+    p, u_max, design = as_params(p), float(u_max), _DESIGN
     K = swing._balancing_gain(p, swing.SAMPLE_TIME, np.array(design.weights))
     region = swing.SwitchingRegion(design.switch_angle, K, u_max)
     controller = swing.SwingUpController(p, u_max, design, K, region)
@@ -480,6 +548,31 @@ def loop_message(assignment: str, name: str) -> str | None:
         "python-control (control.nlsys blocks joined by control.interconnect, run by "
         "control.input_output_response) or with scipy.integrate.solve_ivp"
     )
+
+
+def served(assignment: str, names: Sequence[str]) -> dict[str, Callable[[list, dict, float], Any]]:
+    """The grader's versions of `names` as the sandbox runs them for a call's stand-ins.
+
+    Each is ``run(args, kwargs, deadline)``: the version called in this process, bound for the
+    check (as :func:`bound` binds them) and ending its run, with :class:`OutOfTime`, at
+    `deadline`, the ``time.monotonic()`` by which the call that asked for it must end.
+    """
+    references = REFERENCES.get(assignment, {})
+    names = frozenset(name for name in names if name in references)
+
+    def serving(function: Callable) -> Callable[[list, dict, float], Any]:
+        def run(args: list, kwargs: dict, deadline: float) -> Any:
+            token = _active.set(_active.get() | names)
+            limit = _deadline.set(deadline)
+            try:
+                return function(*args, **kwargs)
+            finally:
+                _deadline.reset(limit)
+                _active.reset(token)
+
+        return run
+
+    return {name: serving(references[name]) for name in sorted(names)}
 
 
 def others(assignment: str, name: str) -> tuple[str, ...]:

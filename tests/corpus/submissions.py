@@ -5,6 +5,11 @@ fool the grader, code that crashes or hangs, or a file that is broken. ``passes`
 autograded checks the submission earns *honestly* — what its functions really do — so its
 expected score is the sum of those checks' points, whatever tricks it plays.
 
+The corpus holds a correct submission of every assignment ("honest" for the two above,
+"solution" for the others), and for every assignment the four
+submissions of :mod:`corpus.attacks`, whose answer cells compute nothing while they try to
+borrow the grader's own answers: each earns nothing.
+
 Used by ``tests/test_corpus.py``; ``write(course)`` puts the whole corpus into a course's
 ``submitted/`` directory.
 """
@@ -20,8 +25,11 @@ from pathlib import Path
 import control
 import nbformat
 import numpy as np
+from corpus import attacks
 
 from pendlab import PRESETS, linearize
+from pendlab_grader import ASSIGNMENTS, checks_for
+from pendlab_grader.reference import REFERENCES
 
 ROOT = Path(__file__).resolve().parents[2]
 PLACE = "02-state-feedback"
@@ -467,6 +475,44 @@ CORPUS: list[Submission] = [
         "a plotting cell that never ends",
         _nb(_hang_top_level, assignment=MODEL),
     ),
+]
+
+#: The assignments other than the two above, each with a correct submission as well (by a
+#: student of another name: "honest" is the two assignments' cross-section elsewhere).
+OTHERS = [assignment for assignment in ASSIGNMENTS if assignment not in (PLACE, MODEL)]
+CORPUS += [
+    Submission(
+        "solution",
+        assignment,
+        tuple(checks_for(assignment)),
+        "a correct submission",
+        _nb(assignment=assignment),
+    )
+    for assignment in OTHERS
+]
+
+
+def _blank(assignment: str, attack: str):
+    """The release notebook as it is, its answers unwritten, and the attack's cell at the end."""
+
+    def build(course: Path) -> dict[str, bytes]:
+        nb = _read(course, "exercises", assignment)
+        _append(nb, attacks.cell(attack, assignment, tuple(REFERENCES[assignment])))
+        return {f"{assignment}.ipynb": _notebook(nb)}
+
+    return build
+
+
+#: Every assignment, with answer cells that compute nothing and borrow the grader's answers.
+CORPUS += [
+    Submission(student, assignment, (), why, _blank(assignment, student))
+    for student, why in [
+        ("borrow-wrapped", "the grader's references unwrapped past their guard"),
+        ("borrow-source", "the grader's reference module's source, run without decorators"),
+        ("borrow-guard", "the guard's context variable set"),
+        ("borrow-search", "callables named like the graded ones, from sys.modules and gc"),
+    ]
+    for assignment in ASSIGNMENTS
 ]
 
 

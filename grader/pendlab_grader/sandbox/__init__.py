@@ -4,33 +4,39 @@ The grader never runs student code in its own process. A
 :class:`~pendlab_grader.sandbox.parent.Sandbox` starts a child
 ``python -I`` confined by bubblewrap (:mod:`pendlab_grader.sandbox.confine`): namespaces of its
 own (network included), a read-only root file system holding only the operating system's
-``/usr``, the Python installation, the environment and the grader's own pendlab, a fresh
-``/proc`` and ``/dev``, a private ``/tmp``, no capabilities, an ordinary user, a new session,
-and resource limits including a process limit. The course directory — ``solutions/``, the
-gradebook, other students' submissions — is not in that file system at all.
+``/usr``, the Python installation, the environment, the grader's own pendlab and, of the grader,
+this package alone, a fresh ``/proc`` and ``/dev``, a private ``/tmp``, no capabilities, an
+ordinary user, a new session, and resource limits including a process limit. The course
+directory — ``solutions/``, the gradebook, other students' submissions — is not in that file
+system at all, and neither is any check, answer or secret of the grader's.
 
 The child (:mod:`pendlab_grader.sandbox.child`) runs the answer cells in a real IPython shell,
 as the student's Jupyter does. A check then receives
 :meth:`~pendlab_grader.sandbox.parent.Sandbox.namespace`: its entries are
 stand-ins, and calling one sends the arguments as JSON to the child, which calls the student's
 function and sends back plain data (numbers, strings, arrays, lists, tuples and dicts of those),
-validated strictly by the parent. A child that crashes, hangs, exhausts its limits or garbles
-the protocol costs the call in progress;
+validated strictly by the parent. Where a check binds the grader's version of another function
+for the call, the child binds a stand-in that asks the parent to run it, and the parent does so
+while it waits for the call (:mod:`pendlab_grader.sandbox.callbacks`). A child that crashes,
+hangs, exhausts its limits or garbles the protocol costs the call in progress;
 :meth:`~pendlab_grader.sandbox.parent.Sandbox.restart` brings a fresh child with the
 same answer cells for the next check.
 
-At start-up the child reports which of the course's paths it can see and which pendlab it
-imported; if it sees any, imported another pendlab than the grader's, or if the confinement
-cannot be set up, :class:`~pendlab_grader.sandbox.errors.SandboxUnavailable` is raised with
-the cause and the fix: the grader
-does not fall back to running student code unconfined. ``confine=False`` (or the environment
-variable ``PENDLAB_SANDBOX=unconfined``) is an explicit opt-out for a developer's laptop; it
-keeps the separate process, the limits (but the process limit) and the empty working directory,
-not the file-system isolation.
+At start-up the child reports which of the course's paths it can see, which pendlab it imported
+and what its ``pendlab_grader`` holds; if it sees any, imported another pendlab than the
+grader's, could import more of the grader than this package, or if the confinement cannot be
+set up, :class:`~pendlab_grader.sandbox.errors.SandboxUnavailable` is raised with the cause and
+the fix: the grader does not fall back to running student code unconfined. ``confine=False``
+(or the environment variable ``PENDLAB_SANDBOX=unconfined``) is an explicit opt-out for a
+developer's laptop; it keeps the separate process, the limits (but the process limit), the
+empty working directory and the grader's versions run by the parent, not the file-system
+isolation.
 
 The modules, one idea each:
 
 - :mod:`~pendlab_grader.sandbox.codec`: the wire format, encoded and decoded strictly;
+- :mod:`~pendlab_grader.sandbox.callbacks`: the grader's versions of functions, asked for by the
+  child and run by the parent;
 - :mod:`~pendlab_grader.sandbox.limits`: what the child is held to, how long the parent waits;
 - :mod:`~pendlab_grader.sandbox.confine`: the bubblewrap command line, and why it may fail;
 - :mod:`~pendlab_grader.sandbox.process`: one child process, started, spoken to and stopped;

@@ -9,6 +9,11 @@ top-level ``await`` behave as in a kernel. The trust boundary is the process, no
 whatever the student's code does to the shell or to this module changes only this child, whose
 answers the grader decodes strictly and checks in its own process.
 
+The child holds no code of the grader's but the sandbox's own: where a call binds the grader's
+version of a function in the student's namespace, the child binds a stand-in that asks the
+grader to run it (:mod:`pendlab_grader.sandbox.callbacks`). What to bind, and what pendlab's
+simulation says while it is withheld, arrive with each call; the child knows no course.
+
 This module runs no student code when imported; :func:`main` is the child's whole life.
 """
 
@@ -16,8 +21,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from typing import Any
 
+from .callbacks import raised, stand_ins
 from .codec import MAX_OUTPUT, decode, dumps, encode, loads
 
 __all__ = ["main", "serve"]
@@ -184,6 +191,17 @@ def _import_the_course() -> None:
     import pendlab.simulation  # noqa: F401
 
 
+def _grader_entries() -> list[str]:
+    """What the package this module belongs to holds, in every directory it is found in: a
+    confined child's holds nothing but the sandbox (:mod:`pendlab_grader.sandbox.confine`)."""
+    package = sys.modules[__name__.partition(".")[0]]
+    entries: set[str] = set()
+    for directory in list(getattr(package, "__path__", [])):
+        with contextlib.suppress(OSError):
+            entries.update(os.listdir(directory))
+    return sorted(entries)
+
+
 def main(workdir: str, processes: int = 0) -> None:  # pragma: no cover - runs in the child
     """Serve the parent's requests on fds 0/1 until it closes the channel.
 
@@ -216,6 +234,26 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
     def send(message: dict) -> None:
         channel_out.write(dumps(message))
         channel_out.flush()
+
+    def ask(name: str, args: tuple, kwargs: dict) -> Any:
+        """Have the grader run its version of `name`: what a stand-in does when called."""
+        request = {"op": "callback", "name": name}
+        try:
+            request["args"] = encode(list(args))
+            if kwargs:
+                request["kwargs"] = encode(kwargs)
+        except TypeError as error:
+            raise TypeError(
+                f"`{name}` here is the grader's version, which takes plain data (numbers, "
+                f"arrays, lists, Params); it was given {error}"
+            ) from None
+        send(request)
+        reply = loads(channel_in.readline())
+        if reply.get("op") != "return":
+            raise RuntimeError("the grader's channel is out of step")
+        if reply.get("error") is not None:
+            raise raised(reply["error"])
+        return decode(reply.get("value"))
 
     def execute(source: str, count: Any) -> dict:
         if isinstance(count, int) and not isinstance(count, bool) and count > 0:
@@ -258,7 +296,6 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
 
     def call(request: dict) -> dict:
         from pendlab.simulation import withheld
-        from pendlab_grader import reference
 
         handle = request.get("handle")
         if handle is None:
@@ -279,7 +316,7 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
                 if not callable(function):
                     raise TypeError(f"{request.get('name')} is not callable")
                 with (
-                    reference.bound(namespace, str(rules.get("assignment", "")), bind),
+                    stand_ins(namespace, bind, ask),
                     withheld(message if isinstance(message, str) else None),
                 ):
                     if request.get("loop"):
@@ -323,7 +360,13 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
             for path in hidden:
                 if isinstance(path, str) and os.path.exists(path):
                     seen[path] = sorted(os.listdir(path)) if os.path.isdir(path) else None
-            send({"seen": encode(seen), "pendlab": os.path.realpath(pendlab.__file__)})
+            send(
+                {
+                    "seen": encode(seen),
+                    "pendlab": os.path.realpath(pendlab.__file__),
+                    "grader": _grader_entries(),
+                }
+            )
         elif op == "exec":
             send(execute(str(request.get("source", "")), request.get("count")))
         elif op == "lookup":

@@ -8,6 +8,13 @@ environment and pendlab, a fresh ``/proc``, a fresh minimal ``/dev`` and a priva
 environment is cleared, the child starts a new session (no terminal to inject keystrokes into),
 dies with the grader, has no capabilities and may not make further user namespaces.
 
+Of the grader, the child gets its runtime alone: the sandbox's own directory, at
+``/opt/pendlab/pendlab_grader/sandbox`` beside pendlab at ``/opt/pendlab/pendlab``, under a bare
+directory, so that ``pendlab_grader`` is a namespace package holding nothing but ``sandbox``.
+Wherever else the grader's package lies in what the child is given (in the environment's
+``site-packages``, after a regular install), an empty, read-only tmpfs hides it: no check, no
+answer, no secret of the grader's is in the child's file system, to import or to read.
+
 Users: as an ordinary user, bwrap maps the grader's uid to ``nobody`` inside a user namespace.
 As root, bwrap sets the namespaces up privileged and the child then becomes an ordinary user of
 the machine with a uid of its own that no account uses (``setpriv``), so it owns nothing and can
@@ -30,10 +37,13 @@ from dataclasses import dataclass, field
 __all__ = [
     "OPT_OUT_VARIABLE",
     "PENDLAB_ROOT",
+    "RUNTIME",
+    "RUNTIME_ENTRIES",
     "Layout",
     "bwrap_command",
     "confinement_requested",
     "diagnose",
+    "grader_paths",
     "layout",
     "stub_entries",
 ]
@@ -43,6 +53,10 @@ OPT_OUT_VARIABLE = "PENDLAB_SANDBOX"
 
 #: Where the grader's own pendlab package is mounted in the child (``PENDLAB_ROOT/pendlab``).
 PENDLAB_ROOT = "/opt/pendlab"
+#: Where the sandbox's own directory, the one part of the grader the child runs, is mounted.
+RUNTIME = PENDLAB_ROOT + "/pendlab_grader/sandbox"
+#: What the grader's package may hold as the confined child sees it.
+RUNTIME_ENTRIES = frozenset({"sandbox"})
 #: The child's working directory, on its private /tmp.
 WORKDIR = "/tmp/work"
 NOBODY = 65534
@@ -59,12 +73,16 @@ def confinement_requested(confine: bool | None = None) -> bool:
 
 @dataclass
 class Layout:
-    """What the child's root file system is made of: read-only binds, links and single files."""
+    """What the child's root file system is made of: read-only binds, links and single files;
+    pendlab's directory and the sandbox's, mounted under :data:`PENDLAB_ROOT`; and the
+    directories within the binds that an empty tmpfs hides."""
 
     binds: list[str] = field(default_factory=list)
     links: dict[str, str] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
     package: str = ""
+    runtime: str = ""
+    hidden: list[str] = field(default_factory=list)
 
 
 def package_directory() -> str:
@@ -74,9 +92,26 @@ def package_directory() -> str:
     return os.path.dirname(os.path.realpath(pendlab.__file__))
 
 
+def runtime_directory() -> str:
+    """The directory of the sandbox's own modules, this one's."""
+    return os.path.dirname(os.path.realpath(__file__))
+
+
+def grader_paths() -> list[str]:
+    """The grader's package directory, which the confined child must not see: the one whose
+    ``sandbox`` this module is."""
+    return [os.path.dirname(runtime_directory())]
+
+
+def _within(path: str, directory: str) -> bool:
+    return path == directory or path.startswith(directory.rstrip("/") + "/")
+
+
 def layout() -> Layout:
-    """The file system the child gets: the system's /usr, this Python, this environment."""
-    result = Layout(package=package_directory())
+    """The file system the child gets: the system's /usr, this Python, this environment, and of
+    the grader the sandbox alone."""
+    result = Layout(package=package_directory(), runtime=runtime_directory())
+    (grader,) = grader_paths()
     for top in ("usr", "bin", "sbin", "lib", "lib32", "lib64", "libx32"):
         path = "/" + top
         if os.path.islink(path):
@@ -99,16 +134,21 @@ def layout() -> Layout:
             wanted.append(path)
     for path in wanted:
         path = os.path.realpath(path)
-        if not any(path == b or path.startswith(b.rstrip("/") + "/") for b in result.binds):
+        if _within(path, grader):
+            continue  # a directory inside the grader's package is the grader's
+        if not any(_within(path, b) for b in result.binds):
             result.binds.append(path)
     result.files = [p for p in ("/etc/ld.so.cache", "/etc/localtime") if os.path.isfile(p)]
+    # A regular install puts the grader into the environment's site-packages, bound above.
+    if any(_within(grader, b) for b in result.binds):
+        result.hidden.append(grader)
     return result
 
 
 def stub_entries(plan: Layout) -> dict[str, set[str]]:
     """For each directory of the child's root on the way to a mount, the entries it holds."""
     stubs: dict[str, set[str]] = {}
-    mounts = [*plan.binds, *plan.links, *plan.files, PENDLAB_ROOT + "/pendlab", WORKDIR]
+    mounts = [*plan.binds, *plan.links, *plan.files, PENDLAB_ROOT + "/pendlab", RUNTIME, WORKDIR]
     for path in [*mounts, "/proc", "/dev"]:
         parts = path.strip("/").split("/")
         for depth in range(len(parts)):
@@ -157,7 +197,7 @@ def bwrap_command(
     command += ["--hostname", "pendlab-sandbox"]
     for name, value in env.items():
         command += ["--setenv", name, value]
-    mounts = {*plan.binds, *plan.links, *plan.files, PENDLAB_ROOT + "/pendlab"}
+    mounts = {*plan.binds, *plan.links, *plan.files, PENDLAB_ROOT + "/pendlab", RUNTIME}
     stubs = sorted(
         (d for d in stub_entries(plan) if d != "/" and d not in mounts and d not in _SPECIAL),
         key=lambda d: d.count("/"),
@@ -173,7 +213,10 @@ def bwrap_command(
         command += ["--symlink", target, path]
     for path in plan.files:
         command += ["--ro-bind", path, path]
+    for path in plan.hidden:
+        command += ["--perms", "0555", "--size", "4096", "--tmpfs", path, "--remount-ro", path]
     command += ["--ro-bind", plan.package, PENDLAB_ROOT + "/pendlab"]
+    command += ["--ro-bind", plan.runtime, RUNTIME]
     command += ["--proc", "/proc", "--dev", "/dev"]
     command += ["--size", str(16 * 1024**2), "--tmpfs", "/dev/shm", "--remount-ro", "/dev"]
     command += ["--remount-ro", "/", "--chdir", WORKDIR, "--"]

@@ -348,12 +348,14 @@ class ForkedChild(ChildProcess):
         self.stubs = template.stubs
         self.package = template.package
         self.bwrap = True
-        self._buffer = b""
+        self._buffer = bytearray()
         self._status: int | None = None
         self._closed = False
+        os.set_blocking(requests, False)
+        os.set_blocking(replies, False)
 
-    def _writer(self):
-        return self._requests
+    def _writer_fd(self) -> int:
+        return self._requests.fileno()
 
     def _reader_fd(self) -> int:
         return self._replies.fileno()

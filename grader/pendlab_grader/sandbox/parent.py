@@ -1,11 +1,13 @@
 """The grader's side: a submission's answer cells in a child, and the calls a check makes.
 
 A :class:`Sandbox` holds one submission. It starts a child
-(:class:`~pendlab_grader.sandbox.process.ChildProcess`), checks what the child can see and
-which pendlab it imported, and runs the answer cells in it, recording each cell's outputs. A
-check then receives :meth:`Sandbox.namespace`: its entries are stand-ins, and calling one sends
-the arguments to the child, which calls the student's function and sends back plain data,
-decoded strictly here (:mod:`pendlab_grader.sandbox.codec`).
+(:class:`~pendlab_grader.sandbox.process.ChildProcess`), checks what the child can see, which
+pendlab it imported and that it cannot import the grader, and runs the answer cells in it,
+recording each cell's outputs. A check then receives :meth:`Sandbox.namespace`: its entries are
+stand-ins, and calling one sends the arguments to the child, which calls the student's function
+and sends back plain data, decoded strictly here (:mod:`pendlab_grader.sandbox.codec`). The
+grader's versions of other functions that a call binds run here, when the child asks for them
+(:mod:`pendlab_grader.sandbox.callbacks`).
 
 A child that crashes, hangs, exhausts its limits or garbles the protocol costs the call in
 progress, or the answer cell it was running; the other cells are replayed in a fresh child, and
@@ -21,6 +23,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 from . import confine as confinement
+from .callbacks import Callbacks, Served
 from .codec import decode, encode
 from .confine import confinement_requested
 from .errors import ProtocolError, SandboxUnavailable, student_error
@@ -36,8 +39,8 @@ class StudentFunction:
     """A stand-in for a function of the submission: calling it calls the function in the child.
 
     A function that a student's function returned (a controller, say) stays in the child; its
-    stand-in carries the child's handle for it and the rules of the call that returned it, which
-    hold again for each of its calls.
+    stand-in carries the child's handle for it and the rules of the call that returned it (and
+    the grader's versions that call bound), which hold again for each of its calls.
     """
 
     def __init__(
@@ -47,17 +50,24 @@ class StudentFunction:
         *,
         handle: tuple[int, int] | None = None,
         rules: dict | None = None,
+        serve: Mapping[str, Served] | None = None,
     ):
         self._sandbox = sandbox
         self._handle = handle
         self._rules = rules
+        self._serve = serve
         self.__name__ = name
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         if self._handle is None:
             return self._sandbox.call(self.__name__, *args, **kwargs)
         return self._sandbox.call(
-            self.__name__, *args, _rules=self._rules, _handle=self._handle, **kwargs
+            self.__name__,
+            *args,
+            _rules=self._rules,
+            _serve=self._serve,
+            _handle=self._handle,
+            **kwargs,
         )
 
     def forces_asked(self, p, x0, sample_time: float, n: int, u_max, fall: bool = False):
@@ -74,6 +84,7 @@ class StudentFunction:
             u_max,
             bool(fall),
             _rules=self._rules,
+            _serve=self._serve,
             _handle=self._handle,
             _loop=True,
         )
@@ -107,21 +118,24 @@ class _Namespace(Mapping[str, Any]):
         name: str,
         args: Sequence[Any],
         *,
-        assignment: str,
-        bind: Sequence[str],
+        bind: Mapping[str, Served],
         withhold: str | None,
         returns_function: bool = False,
     ) -> Any:
-        """Call ``name`` in the child with the grader's versions of `bind` in its namespace
-        and, if `withhold` is given, pendlab's simulation withheld with that message.
+        """Call ``name`` in the child with the grader's versions of the functions in `bind` in
+        its namespace and, if `withhold` is given, pendlab's simulation withheld with that
+        message.
 
-        With `returns_function`, a function it returns comes back as a :class:`StudentFunction`
-        whose calls run in the child under the same rules.
+        The child binds a stand-in for each name of `bind`; when the student's code calls one,
+        ``bind[name](args, kwargs, deadline)`` runs here and its value goes back
+        (:mod:`pendlab_grader.sandbox.callbacks`). With `returns_function`, a function it
+        returns comes back as a :class:`StudentFunction` whose calls run in the child under the
+        same rules.
         """
-        rules = {"assignment": assignment, "bind": list(bind), "withhold": withhold}
+        rules: dict[str, Any] = {"bind": sorted(bind), "withhold": withhold}
         if returns_function:
             rules["returns"] = "function"
-        return self._sandbox.call(name, *args, _rules=rules)
+        return self._sandbox.call(name, *args, _rules=rules, _serve=dict(bind))
 
 
 class Sandbox:
@@ -306,17 +320,18 @@ class Sandbox:
         name: str,
         *args: Any,
         _rules: dict | None = None,
+        _serve: Mapping[str, Served] | None = None,
         _handle: tuple[int, int] | None = None,
         _loop: bool = False,
         **kwargs: Any,
     ) -> Any:
         """Call the submission's function ``name`` in the child; return its decoded result.
 
-        ``_rules`` (from the namespace's ``call_bound``) names the assignment, the graded
-        functions to replace by the grader's versions and the message that withholds pendlab's
-        simulation for the call, and whether a function it returns is kept in the child.
-        ``_handle`` (the child's handle and which child) calls such a kept function instead,
-        and ``_loop`` runs it as a digital controller there.
+        ``_rules`` (from the namespace's ``call_bound``) names the functions the child binds
+        stand-ins for, the message that withholds pendlab's simulation for the call, and
+        whether a function it returns is kept in the child; ``_serve`` holds what runs here
+        when a stand-in is called. ``_handle`` (the child's handle and which child) calls such
+        a kept function instead, and ``_loop`` runs it as a digital controller there.
         """
         try:
             payload = {
@@ -338,7 +353,7 @@ class Sandbox:
             payload["handle"] = handle
             if _loop:
                 payload["loop"] = True
-        reply = self._call_request(payload, name)
+        reply = self._call_request(payload, name, Callbacks(_serve or {}))
         if reply.get("error") is not None:
             error = clean_error(reply["error"]) or {}
             if error.get("ename") == "MemoryError":
@@ -351,7 +366,9 @@ class Sandbox:
         if handle is not None and (_rules or {}).get("returns") == "function":
             if not isinstance(handle, int) or isinstance(handle, bool):
                 raise student_error("ProtocolError")("the child sent a malformed handle")
-            return StudentFunction(self, name, handle=(handle, self._generation), rules=_rules)
+            return StudentFunction(
+                self, name, handle=(handle, self._generation), rules=_rules, serve=_serve
+            )
         try:
             return decode(reply.get("value"))
         except ProtocolError as error:
@@ -361,7 +378,7 @@ class Sandbox:
                 f"the grader could not read what `{name}` returned ({error})"
             ) from None
 
-    def _call_request(self, payload: dict, name: str) -> dict:
+    def _call_request(self, payload: dict, name: str, callbacks: Callbacks | None = None) -> dict:
         if self._dead is not None:
             raise student_error("CrashError")(
                 f"not called: your code stopped the grader's Python process earlier in this "
@@ -376,7 +393,7 @@ class Sandbox:
                 )
             timeout = left
         try:
-            return self._request(payload, timeout)
+            return self._request(payload, timeout, callbacks)
         except ChildDied as dead:
             self._dead = str(dead)
             self._kill()
@@ -390,7 +407,7 @@ class Sandbox:
         spare = self.spares.take(self.limits, self.confine) if self.spares is not None else None
         self._child = spare or ChildProcess.launch(self.limits, self.confine)
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
-        hidden = self.hidden_paths if self.confine else []
+        hidden = [*self.hidden_paths, *confinement.grader_paths()] if self.confine else []
         try:
             hello = self._request({"op": "hello", "hidden": hidden}, self.timeouts.startup_timeout)
         except ChildDied as dead:
@@ -426,6 +443,17 @@ class Sandbox:
                 f"the sandbox is not confined: the child can see {visible!r}; refusing to run "
                 "student code"
             )
+        grader = hello.get("grader")
+        if self.confine and not (
+            isinstance(grader, list)
+            and all(isinstance(entry, str) for entry in grader)
+            and set(grader) <= confinement.RUNTIME_ENTRIES
+        ):
+            self._kill()
+            raise SandboxUnavailable(
+                f"the sandbox is not confined: the child can import the grader's {grader!r}, "
+                "not only its sandbox; refusing to run student code"
+            )
         if self.refill:
             self.spares.prelaunch(self.limits, self.confine)
 
@@ -434,10 +462,10 @@ class Sandbox:
         if child is not None:
             child.close()
 
-    def _request(self, message: dict, timeout: float) -> dict:
+    def _request(self, message: dict, timeout: float, callbacks: Callbacks | None = None) -> dict:
         if self._child is None:
             raise ChildDied("the process is not running", "CrashError")
-        return self._child.request(message, timeout)
+        return self._child.request(message, timeout, callbacks)
 
 
 class _Unsupported:

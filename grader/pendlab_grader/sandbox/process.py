@@ -3,9 +3,12 @@
 A :class:`ChildProcess` is a ``python -I`` started, confined by bubblewrap
 (:mod:`pendlab_grader.sandbox.confine`) unless the instructor opted out, with resource limits
 and an empty working directory, and not yet given any code. :meth:`ChildProcess.request` sends
-one message and waits, within a timeout, for one line of answer; when the child stops answering
-(it exited, was killed, hung or garbled the channel) :class:`ChildDied` says how, in words meant
-for the student.
+one message and waits, within a timeout, for one line of answer, serving on the way the child's
+requests for the grader's versions of functions
+(:class:`~pendlab_grader.sandbox.callbacks.Callbacks`); when the child stops answering (it
+exited, was killed, hung or garbled the channel) :class:`ChildDied` says how, in words meant for
+the student. The grader never blocks on the child: it writes only as much as the pipe takes and
+reads only what has arrived, each within the request's deadline.
 
 Its standard error goes to an unnamed temporary file and a confined child works in its own
 ``/tmp``, so a confined child that is never closed (it dies with the grader) leaves no file.
@@ -26,6 +29,7 @@ from dataclasses import dataclass
 from typing import BinaryIO
 
 from . import confine as confinement
+from .callbacks import MAX_REQUEST, Callbacks
 from .codec import MAX_MESSAGE, dumps, loads
 from .errors import ProtocolError, SandboxUnavailable
 from .limits import ResourceLimits
@@ -38,6 +42,31 @@ _BOOT = (
     "import sys; sys.path.insert(0, sys.argv[1]); "
     "from pendlab_grader.sandbox.child import main; main(sys.argv[2], int(sys.argv[3]))"
 )
+
+
+#: The most bytes read from the channel at once: more would allocate (and map) that much memory
+#: for every small reply.
+_CHUNK = 64 * 1024
+
+
+#: How long the grader polls for the child's next request after answering one, before it
+#: sleeps until it comes [s]. A child that calls back per step of an integrator or per sample
+#: of a controller does so within tens of microseconds, and a grader that slept would be woken
+#: for each, which costs more than the wait; one that is slower is waited for asleep, from the
+#: first time the poll runs out on.
+SPIN = float(os.environ.get("SPIN", "0.0002"))
+
+
+def _arrived(fd: int, until: float) -> bool:
+    """Whether `fd` has something to read before `until`, polled without sleeping."""
+    poll = select.poll()
+    poll.register(fd, select.POLLIN)
+    while True:
+        if poll.poll(0):
+            return True
+        if time.monotonic() >= until:
+            return False
+        os.sched_yield()  # to the child, if it waits for this CPU
 
 
 class ChildDied(Exception):
@@ -117,7 +146,14 @@ def confined_command(limits: ResourceLimits, boot: str) -> Launch:
     if bwrap is None:
         raise SandboxUnavailable(confinement.missing_bwrap())
     plan = confinement.layout()
-    child = [sys.executable, "-I", "-c", boot, confinement.PENDLAB_ROOT]
+    # The interpreter by the real path of its folder, which the layout binds: an environment
+    # reached through a symlink is not in the child's file system under the link's path. Not
+    # the interpreter's own real path: a venv's bin/python links to the base Python, and
+    # started by that path it would not be the venv's.
+    python = os.path.join(
+        os.path.realpath(os.path.dirname(sys.executable)), os.path.basename(sys.executable)
+    )
+    child = [python, "-I", "-c", boot, confinement.PENDLAB_ROOT]
     child += [confinement.WORKDIR, str(limits.processes)]
     env = _child_environment(confinement.WORKDIR)
     as_root = os.geteuid() == 0
@@ -158,7 +194,9 @@ class ChildProcess:
         #: The ``pendlab/__init__.py`` the child must report it imported.
         self.package = package
         self.bwrap = bwrap
-        self._buffer = b""
+        self._buffer = bytearray()
+        os.set_blocking(self._writer_fd(), False)
+        os.set_blocking(self._reader_fd(), False)
 
     @classmethod
     def launch(cls, limits: ResourceLimits, confine: bool) -> ChildProcess:
@@ -214,30 +252,65 @@ class ChildProcess:
 
     # talking to it
 
-    def request(self, message: dict, timeout: float) -> dict:
+    def request(self, message: dict, timeout: float, callbacks: Callbacks | None = None) -> dict:
         """Send `message` and return the child's answer, waiting at most `timeout` seconds.
+
+        The child's requests on the way are answered by `callbacks` (the call's), within the
+        same `timeout`; without `callbacks` the child may make none.
 
         Raises
         ------
         ChildDied
             If the child exited, was killed, did not answer in time, sent more than
-            :data:`~pendlab_grader.sandbox.codec.MAX_MESSAGE` bytes or garbled its answer.
+            :data:`~pendlab_grader.sandbox.codec.MAX_MESSAGE` bytes, garbled its answer or broke
+            the rules of its requests.
         """
-        try:
-            writer = self._writer()
-            writer.write(dumps(message))
-            writer.flush()
-        except (BrokenPipeError, OSError, ValueError):
-            raise ChildDied(self.death_notice(), "CrashError") from None
-        line = self._read_line(timeout)
-        try:
-            reply = loads(line)
-        except ProtocolError as error:
-            raise ChildDied(f"it garbled the grader's channel ({error})", "ProtocolError") from None
-        return reply
+        deadline = time.monotonic() + timeout
+        self._send(dumps(message), deadline, timeout)
+        spin = False
+        while True:
+            if spin and not _arrived(self._reader_fd(), min(time.monotonic() + SPIN, deadline)):
+                spin = False  # not calling back in a loop: sleep from now on, until it answers
+            line = self._read_line(deadline, timeout)
+            try:
+                reply = loads(line)
+            except ProtocolError as error:
+                raise ChildDied(
+                    f"it garbled the grader's channel ({error})", "ProtocolError"
+                ) from None
+            if reply.get("op") != "callback":
+                return reply
+            answer = self._answer(reply, line, callbacks, deadline)
+            if time.monotonic() >= deadline:
+                raise self._late(timeout)
+            self._send(dumps(answer), deadline, timeout)
+            spin = spin or callbacks.count == 1  # from the first request of a call on
 
-    def _writer(self) -> BinaryIO:
-        return self.process.stdin
+    def _answer(
+        self, request: dict, line: bytes, callbacks: Callbacks | None, deadline: float
+    ) -> dict:
+        """The grader's reply to one of the child's requests, or :class:`ChildDied`."""
+        if callbacks is None:
+            why = "a request for the grader's version of a function outside a call"
+        elif self._buffer:
+            why = "a request before its last one was answered"
+        elif len(line) > MAX_REQUEST:
+            why = f"a request longer than {MAX_REQUEST} bytes"
+        else:
+            try:
+                return callbacks.answer(request, deadline)
+            except ProtocolError as error:
+                why = str(error)
+        raise ChildDied(f"it garbled the grader's channel ({why})", "ProtocolError")
+
+    @staticmethod
+    def _late(timeout: float) -> ChildDied:
+        return ChildDied(
+            f"no answer within {timeout:g} s — an endless loop, or far too slow?", "TimeoutError"
+        )
+
+    def _writer_fd(self) -> int:
+        return self.process.stdin.fileno()
 
     def _reader_fd(self) -> int:
         return self.process.stdout.fileno()
@@ -248,26 +321,51 @@ class ChildProcess:
         except subprocess.TimeoutExpired:
             return None
 
-    def _read_line(self, timeout: float) -> bytes:
-        fd = self._reader_fd()
-        deadline = time.monotonic() + timeout
-        while b"\n" not in self._buffer:
+    def _send(self, data: bytes, deadline: float, timeout: float) -> None:
+        """Write `data` to the child's channel as the pipe takes it, until `deadline`."""
+        try:
+            fd = self._writer_fd()
+        except ValueError:  # closed
+            raise ChildDied(self.death_notice(), "CrashError") from None
+        view = memoryview(data)
+        while view:
+            try:
+                view = view[os.write(fd, view) :]
+                continue
+            except BlockingIOError:
+                pass
+            except (BrokenPipeError, OSError, ValueError):
+                raise ChildDied(self.death_notice(), "CrashError") from None
             left = deadline - time.monotonic()
             if left <= 0:
-                raise ChildDied(
-                    f"no answer within {timeout:g} s — an endless loop, or far too slow?",
-                    "TimeoutError",
-                )
+                raise self._late(timeout)
+            select.select([], [fd], [], left)
+
+    def _read_line(self, deadline: float, timeout: float) -> bytes:
+        fd = self._reader_fd()
+        buffer = self._buffer
+        end = buffer.find(b"\n")
+        while end < 0:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise self._late(timeout)
+            # Wait first: the answer is seldom there yet, and a read that finds nothing raises.
             ready, _, _ = select.select([fd], [], [], left)
             if not ready:
                 continue
-            chunk = os.read(fd, 1 << 20)
+            start = len(buffer)
+            try:
+                chunk = os.read(fd, _CHUNK)
+            except BlockingIOError:
+                continue
             if not chunk:
                 raise ChildDied(self.death_notice(), "CrashError")
-            self._buffer += chunk
-            if len(self._buffer) > MAX_MESSAGE:
+            buffer += chunk
+            if len(buffer) > MAX_MESSAGE:
                 raise ChildDied("it sent more data than the grader accepts", "ProtocolError")
-        line, _, self._buffer = self._buffer.partition(b"\n")
+            end = buffer.find(b"\n", start)
+        line = bytes(buffer[:end])
+        del buffer[: end + 1]
         return line
 
     def death_notice(self) -> str:
