@@ -211,7 +211,8 @@ def _chapters(course: Path) -> dict[str, Path]:
     """The book's pages with code, as notebooks in a copy of the course's layout: by name."""
     shutil.copytree(ROOT / "book", course / "book")
     shutil.copytree(ROOT / "exercises", course / "exercises")
-    shutil.copy2(ROOT / "_config.yml", course / "_config.yml")
+    for name in ("_config.yml", "pyproject.toml"):  # the book's address and pendlab's version
+        shutil.copy2(ROOT / name, course / name)
     chapters = {}
     for page in sorted((course / "book").rglob("*.md")):
         notebook = jupytext.read(page)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 
 def _restore_prose(app, what, name, obj, options, lines):
-    if what not in ("data", "attribute", "property") or not name.startswith("pendlab."):
+    ours = name.startswith(("pendlab.", "pendlab_grader."))
+    if what not in ("data", "attribute", "property") or not ours:
         return
     typed = [i for i, line in enumerate(lines) if line.startswith(":type: ")]
     if not typed:

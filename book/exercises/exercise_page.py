@@ -12,6 +12,7 @@ grader's own answers. A check that changes its cases without this description st
 
 from __future__ import annotations
 
+import importlib.resources
 import importlib.util
 import json
 from collections.abc import Callable
@@ -617,8 +618,8 @@ def verify(assignment: str) -> None:
 def public_record(assignment: str) -> dict:
     """What the course package knows of an assignment's checks: the data its self-checks read,
     recorded from the grader at release (``pendlab/selfcheck/cases/``)."""
-    path = ROOT / "pendlab" / "selfcheck" / "cases" / f"{assignment}.json"
-    return json.loads(path.read_text(encoding="utf-8"))
+    record = importlib.resources.files("pendlab.selfcheck") / "cases" / f"{assignment}.json"
+    return json.loads(record.read_text(encoding="utf-8"))
 
 
 def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> str:

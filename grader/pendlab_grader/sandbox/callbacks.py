@@ -60,7 +60,7 @@ class Callbacks:
     Parameters
     ----------
     functions : mapping of str to callable
-        ``function(args, kwargs, deadline)`` for each name (see :data:`Served`).
+        ``function(args, kwargs, deadline)`` for each name (the type ``Served``).
     """
 
     def __init__(self, functions: Mapping[str, Served]):
