@@ -215,6 +215,8 @@ def _chapters(course: Path) -> dict[str, Path]:
         shutil.copy2(ROOT / name, course / name)
     chapters = {}
     for page in sorted((course / "book").rglob("*.md")):
+        if "\njupytext:" not in page.read_text(encoding="utf-8")[:200]:
+            continue  # a page of plain Markdown: the book does not execute it
         notebook = jupytext.read(page)
         if any(cell.cell_type == "code" for cell in notebook.cells):
             name = page.relative_to(course / "book").with_suffix("").as_posix()
