@@ -264,7 +264,9 @@ def test_the_built_book_serves_the_wheel_its_install_lines_name(built_book):
     assert wheel.is_file(), f"{relative} is not in the built book"
     names = zipfile.ZipFile(wheel).namelist()
     assert "pendlab/__init__.py" in names
-    assert "grader/pendlab_grader/sandbox/__init__.py" in names
+    assert "pendlab/selfcheck/__init__.py" in names
+    # The grader is its own distribution, never served (tests/test_served_wheel.py looks deeper).
+    assert not [name for name in names if name.startswith("pendlab_grader/")]
 
 
 @pytest.mark.slow

@@ -401,10 +401,9 @@ def giant_request(n):
     return helper(np.zeros(n))
 def pipelined(x):
     ask = inspect.getclosurevars(helper).nonlocals["ask"]
-    out = inspect.getclosurevars(inspect.getclosurevars(ask).nonlocals["send"]).nonlocals
+    out = inspect.getclosurevars(inspect.getclosurevars(ask).nonlocals["send"]).nonlocals["out"]
     line = b'{"$m":{"op":"callback","name":"helper","args":[1.0]}}\\n'
-    out["channel_out"].write(line * 2)
-    out["channel_out"].flush()
+    os.write(out, line * 2)
     return helper(x)
 def helper(x):
     return "the student's own helper"
@@ -485,6 +484,23 @@ def test_a_run_of_the_graders_version_ends_at_the_deadline_of_the_call_that_aske
     sampled = reference.served("07-sampled-control", ["simulate_sampled"])["simulate_sampled"]
     with pytest.raises(ValueError, match="at most"):
         sampled([PRESETS["A"], np.zeros((1, 4)), [0.0] * 4, 0.01, 10**9], {}, math.inf)
+
+
+def test_the_graders_in_balancing_region_is_the_switching_region_of_the_design():
+    from pendlab_grader import reference
+    from pendlab_grader.swing_up import controller as swing
+
+    rng = np.random.default_rng(8)
+    run = reference.served("08-swing-up", ["in_balancing_region"])["in_balancing_region"]
+    inside = 0
+    for _ in range(3000):
+        K, u_max = rng.normal(0.0, 30.0, (1, 4)), rng.uniform(1.0, 30.0)
+        x = rng.uniform([-2.0, -5.0, -10.0, -10.0], [2.0, 5.0, 10.0, 10.0])
+        region = swing.SwitchingRegion(swing.SwingUpDesign().switch_angle, K, u_max)
+        expected = bool(region._contains(x))
+        assert run([x, K, u_max], {}, math.inf) is expected, (x, K, u_max)
+        inside += expected
+    assert 0 < inside < 3000
 
 
 @pytest.mark.slow

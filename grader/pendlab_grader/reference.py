@@ -32,7 +32,7 @@ import scipy.linalg
 
 from pendlab import criteria, kernel
 from pendlab.model import OUTPUT_MATRIX, coefficients, dynamics, linear_matrices
-from pendlab.params import as_params
+from pendlab.params import Params, as_params
 from pendlab.simulation.held import held_run
 from pendlab.simulation.reference import FOLLOW_SWINGS, Stops, reference_run
 from pendlab_grader.swing_up import controller as swing
@@ -133,8 +133,21 @@ def _until_fall(p, K, x0, t, *, u_max=None, atol):
 
 @_reference("invpend")
 def invpend(x, u, p):
-    """ẋ = f(x) + g(x)u, equation (11)."""
-    return dynamics(np.asarray(x, dtype=float), float(np.asarray(u).item()), p)
+    """ẋ = f(x) + g(x)u, equation (11).
+
+    One state with preset or explicit parameters, as a solver asks at every step, is computed
+    as :func:`pendlab.model.dynamics` computes it, in plain floats, without its checks.
+    """
+    x = np.asarray(x, dtype=float)
+    u = u if type(u) is float else float(np.asarray(u).item())
+    if x.shape == (4,) and type(p) is Params:
+        _, v, phi, omega = x.tolist()
+        return np.array(kernel.rates(_coefficients(p), v, phi, omega, u))
+    return dynamics(x, u, p)
+
+
+#: The kernel's constants of a parameter set, kept for the calls of a run.
+_coefficients = functools.lru_cache(maxsize=64)(coefficients)
 
 
 @_reference("simulate_open_loop")
@@ -449,23 +462,16 @@ def balancing_gain(p):
 
 @_reference("in_balancing_region")
 def in_balancing_region(x, K, u_max):
-    """Within 0.5 rad of upright, where the gain's command is within the limit."""
-    return bool(_region(_gain(K), float(u_max))._contains(_state(x)))
+    """Within 0.5 rad of upright, where the gain's command is within the limit.
 
-
-#: The switching regions made for in_balancing_region: a controller asks about one gain and
-#: limit at every sample.
-_REGIONS: dict[tuple[bytes, float], swing.SwitchingRegion] = {}
-
-
-def _region(K: np.ndarray, u_max: float) -> swing.SwitchingRegion:
-    key = (K.tobytes(), u_max)
-    region = _REGIONS.get(key)
-    if region is None:
-        if len(_REGIONS) >= 64:
-            _REGIONS.clear()
-        region = _REGIONS[key] = swing.SwitchingRegion(_DESIGN.switch_angle, K.copy(), u_max)
-    return region
+    The switching region's test (``SwitchingRegion.contains`` of the swing-up design) in plain
+    floats: a controller asks at every sample, and numpy costs more than the test on 4 numbers.
+    """
+    r, v, phi, omega = _state(x).tolist()
+    k_r, k_v, k_phi, k_omega = _gain(K)[0].tolist()
+    phi = math.pi - (math.pi - phi) % (2 * math.pi)  # wrapped to (−π, π], as wrap_angle does
+    command = k_r * r + k_v * v + k_phi * phi + k_omega * omega
+    return abs(phi) < _DESIGN.switch_angle and abs(command) < float(u_max)
 
 
 @_reference("swing_up_controller")
@@ -550,29 +556,69 @@ def loop_message(assignment: str, name: str) -> str | None:
     )
 
 
+#: The names OpenBLAS builds give the setter of their thread count.
+_BLAS_SETTERS = (
+    "openblas_set_num_threads",
+    "openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads",
+    "scipy_openblas_set_num_threads64_",
+)
+
+
+@functools.cache
+def _one_blas_thread() -> None:
+    """Hold the OpenBLAS libraries this process has loaded (numpy's, scipy's) to one thread.
+
+    The grader's versions run here on matrices of four rows; after a call it ran threaded,
+    OpenBLAS's pool spins for a tenth of a second, on the processor the child that asked is
+    waiting for. The child runs with one thread (``OPENBLAS_NUM_THREADS=1``), as these did there.
+    """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower()}
+    except OSError:
+        return
+    for path in sorted(paths):
+        try:
+            library = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _BLAS_SETTERS:
+            setter = getattr(library, name, None)
+            if setter is not None:
+                setter(1)
+                break
+
+
 def served(assignment: str, names: Sequence[str]) -> dict[str, Callable[[list, dict, float], Any]]:
     """The grader's versions of `names` as the sandbox runs them for a call's stand-ins.
 
-    Each is ``run(args, kwargs, deadline)``: the version called in this process, bound for the
-    check (as :func:`bound` binds them) and ending its run, with :class:`OutOfTime`, at
-    `deadline`, the ``time.monotonic()`` by which the call that asked for it must end.
+    Each is ``run(args, kwargs, deadline)``: the version called in this process — past its
+    guard, which keeps it from student code in a namespace of this process, not from the grader
+    — ending its run, with :class:`OutOfTime`, at `deadline`, the ``time.monotonic()`` by which
+    the call that asked for it must end. The first call holds this process's BLAS to one thread
+    (:func:`_one_blas_thread`).
     """
     references = REFERENCES.get(assignment, {})
-    names = frozenset(name for name in names if name in references)
+    _one_blas_thread()
 
     def serving(function: Callable) -> Callable[[list, dict, float], Any]:
         def run(args: list, kwargs: dict, deadline: float) -> Any:
-            token = _active.set(_active.get() | names)
             limit = _deadline.set(deadline)
             try:
                 return function(*args, **kwargs)
             finally:
                 _deadline.reset(limit)
-                _active.reset(token)
 
         return run
 
-    return {name: serving(references[name]) for name in sorted(names)}
+    return {
+        name: serving(references[name].__wrapped__)
+        for name in sorted(set(names))
+        if name in references
+    }
 
 
 def others(assignment: str, name: str) -> tuple[str, ...]:

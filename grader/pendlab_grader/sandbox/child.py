@@ -231,9 +231,12 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
     run_cell = shell.run_cell
     returned: dict[int, Any] = {}  # the functions the student's functions returned, by handle
 
+    out = channel_out.fileno()
+
     def send(message: dict) -> None:
-        channel_out.write(dumps(message))
-        channel_out.flush()
+        view = memoryview(dumps(message))
+        while view:
+            view = view[os.write(out, view) :]
 
     def ask(name: str, args: tuple, kwargs: dict) -> Any:
         """Have the grader run its version of `name`: what a stand-in does when called."""

@@ -349,6 +349,7 @@ class ForkedChild(ChildProcess):
         self.package = template.package
         self.bwrap = True
         self._buffer = bytearray()
+        self._poll = None
         self._status: int | None = None
         self._closed = False
         os.set_blocking(requests, False)

@@ -17,6 +17,7 @@ Its standard error goes to an unnamed temporary file and a confined child works 
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import select
 import shutil
@@ -47,26 +48,6 @@ _BOOT = (
 #: The most bytes read from the channel at once: more would allocate (and map) that much memory
 #: for every small reply.
 _CHUNK = 64 * 1024
-
-
-#: How long the grader polls for the child's next request after answering one, before it
-#: sleeps until it comes [s]. A child that calls back per step of an integrator or per sample
-#: of a controller does so within tens of microseconds, and a grader that slept would be woken
-#: for each, which costs more than the wait; one that is slower is waited for asleep, from the
-#: first time the poll runs out on.
-SPIN = float(os.environ.get("SPIN", "0.0002"))
-
-
-def _arrived(fd: int, until: float) -> bool:
-    """Whether `fd` has something to read before `until`, polled without sleeping."""
-    poll = select.poll()
-    poll.register(fd, select.POLLIN)
-    while True:
-        if poll.poll(0):
-            return True
-        if time.monotonic() >= until:
-            return False
-        os.sched_yield()  # to the child, if it waits for this CPU
 
 
 class ChildDied(Exception):
@@ -195,6 +176,7 @@ class ChildProcess:
         self.package = package
         self.bwrap = bwrap
         self._buffer = bytearray()
+        self._poll: select.poll | None = None
         os.set_blocking(self._writer_fd(), False)
         os.set_blocking(self._reader_fd(), False)
 
@@ -267,10 +249,7 @@ class ChildProcess:
         """
         deadline = time.monotonic() + timeout
         self._send(dumps(message), deadline, timeout)
-        spin = False
         while True:
-            if spin and not _arrived(self._reader_fd(), min(time.monotonic() + SPIN, deadline)):
-                spin = False  # not calling back in a loop: sleep from now on, until it answers
             line = self._read_line(deadline, timeout)
             try:
                 reply = loads(line)
@@ -284,7 +263,6 @@ class ChildProcess:
             if time.monotonic() >= deadline:
                 raise self._late(timeout)
             self._send(dumps(answer), deadline, timeout)
-            spin = spin or callbacks.count == 1  # from the first request of a call on
 
     def _answer(
         self, request: dict, line: bytes, callbacks: Callbacks | None, deadline: float
@@ -341,17 +319,19 @@ class ChildProcess:
                 raise self._late(timeout)
             select.select([], [fd], [], left)
 
-    def _read_line(self, deadline: float, timeout: float) -> bytes:
+    def _read_line(self, deadline: float, timeout: float) -> bytearray:
         fd = self._reader_fd()
         buffer = self._buffer
         end = buffer.find(b"\n")
+        if end < 0 and self._poll is None:
+            self._poll = select.poll()
+            self._poll.register(fd, select.POLLIN)
         while end < 0:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise self._late(timeout)
             # Wait first: the answer is seldom there yet, and a read that finds nothing raises.
-            ready, _, _ = select.select([fd], [], [], left)
-            if not ready:
+            if not self._poll.poll(math.ceil(left * 1000)):
                 continue
             start = len(buffer)
             try:
@@ -364,7 +344,7 @@ class ChildProcess:
             if len(buffer) > MAX_MESSAGE:
                 raise ChildDied("it sent more data than the grader accepts", "ProtocolError")
             end = buffer.find(b"\n", start)
-        line = bytes(buffer[:end])
+        line = buffer[:end]
         del buffer[: end + 1]
         return line
 
