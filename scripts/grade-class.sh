@@ -12,8 +12,6 @@
 # score to grades.csv. Run from anywhere; it works in the course directory (this repository).
 set -euo pipefail
 
-ALL=(01-nonlinear-model 02-state-feedback 03-feedback-on-nonlinear 04-saturation 05-observer
-    06-output-feedback 07-sampled-control 08-swing-up)
 # The one autograding step (it takes an assignment id or a glob); the rest stays as it is.
 AUTOGRADE=(nbgrader autograde --force)
 
@@ -37,13 +35,20 @@ if [ ${#sources[@]} -eq 0 ]; then
     sed -n '3,12p' "$0" | sed 's/^# \{0,1\}//'
     exit 2
 fi
-[ ${#assignments[@]} -gt 0 ] || assignments=("${ALL[@]}")
 
 cd "$(dirname "$0")/.."
 # nbgrader starts alembic and the kernel from PATH, so the environment's bin comes first.
 if [ -d .venv/bin ]; then
     export PATH="$PWD/.venv/bin:$PATH"
 fi
+# Every assignment, in course order, as the grader's slices list them.
+mapfile -t ALL < <(python -c \
+    'from pendlab_grader.assignments import ASSIGNMENTS; print("\n".join(ASSIGNMENTS))')
+if [ ${#ALL[@]} -eq 0 ]; then
+    echo "cannot list the course's assignments: is the grader (pendlab_grader) installed?" >&2
+    exit 2
+fi
+[ ${#assignments[@]} -gt 0 ] || assignments=("${ALL[@]}")
 
 in_gradebook() {
     python - "$1" <<'EOF'

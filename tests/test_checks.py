@@ -898,12 +898,12 @@ def test_the_graders_versions_refuse_to_stand_in_for_an_answer():
         "simulate_saturated",
         False,
         "is the grader's version of `simulate_saturated`",
-        simulate_saturated=reference.simulate_saturated,
+        simulate_saturated=reference.REFERENCES["04-saturation"]["simulate_saturated"],
     )
 
 
 def test_largest_angle_without_saturation_is_too_large():
-    from pendlab_grader.ex04_saturation import largest_angle as bisection
+    from pendlab_grader.ex04_saturation.checks import largest_angle as bisection
 
     def ignoring_u_max(p, K, u_max):
         return bisection(p, K, 1e6)
@@ -1033,7 +1033,7 @@ def test_the_kalman_gain_for_swapped_intensities_fails():
 def test_the_kalman_gain_beats_the_placed_observer_on_every_case_drawn():
     # The check draws unseen parameters where linear theory puts the Kalman gain's error
     # variance below 0.7 of the placed observer's; one simulated run must then agree.
-    from pendlab_grader import ex06_output_feedback as ex06
+    from pendlab_grader.ex06_output_feedback import checks as ex06
 
     for p, actuator, sensor in ex06.kalman_cases(True):
         noise = ex06._noise("margin", sensor, actuator, grid=ex06.KALMAN_GRID)
@@ -1045,8 +1045,8 @@ def test_the_kalman_gain_beats_the_placed_observer_on_every_case_drawn():
 def test_the_graders_observed_loop_agrees_with_a_tight_adaptive_integration():
     # observed_loop integrates with classical Runge–Kutta between the grid points, where the
     # interpolated noise is a straight line; compare with DOP853 at rtol = 1e-12 per interval.
-    from pendlab_grader.ex06_output_feedback import SIM_GRID, X0, _placed
-    from pendlab_grader.reference import observed_loop
+    from pendlab_grader.ex06_output_feedback.checks import SIM_GRID, X0, _placed
+    from pendlab_grader.ex06_output_feedback.answers import observed_loop
 
     p = PRESETS["B"]
     K, L = _placed(p)
@@ -1077,8 +1077,8 @@ def test_the_graders_observed_loop_agrees_with_a_tight_adaptive_integration():
 def test_the_suggested_design_holds_every_unseen_set_the_design_check_may_draw():
     # The design check draws its unseen set per student: the design the task suggests must stay
     # inside the settling bands with a margin on every set the draw admits, with fresh noise.
-    from pendlab_grader import ex06_output_feedback as ex06
-    from pendlab_grader.reference import observed_loop
+    from pendlab_grader.ex06_output_feedback import checks as ex06
+    from pendlab_grader.ex06_output_feedback.answers import observed_loop
 
     rng = np.random.default_rng(2027)
     drawn = 0
@@ -1299,7 +1299,7 @@ def test_wrong_sample_periods_are_named(answer, match):
 
 
 def test_a_bisection_that_keeps_the_continuous_gain_fails_the_discrete_cases():
-    from pendlab_grader.reference import sample_period_limit
+    from pendlab_grader.ex07_sampled_control.answers import sample_period_limit
 
     def emulating(p, poles, design):
         return sample_period_limit(p, poles, "continuous")
@@ -1315,7 +1315,7 @@ def _held(_t, x, u, p):
 
 
 def test_the_graders_sampled_loop_agrees_with_a_tight_adaptive_integration():
-    from pendlab_grader.reference import placed_discrete, sampled_loop
+    from pendlab_grader.ex07_sampled_control.answers import placed_discrete, sampled_loop
 
     for p, T, K in (
         (PRESETS["A"], 0.1, placed_discrete("A", 0.1, [-1, -2, -3, -4])),
@@ -1335,7 +1335,7 @@ def test_the_graders_sampled_loop_agrees_with_a_tight_adaptive_integration():
 
 
 def test_the_graders_sampled_loop_stops_when_the_rod_falls_and_delays_by_whole_samples():
-    from pendlab_grader.reference import sampled_loop
+    from pendlab_grader.ex07_sampled_control.answers import sampled_loop
 
     K = place_gain("A", [-1, -2, -3, -4])
     X, U = sampled_loop("A", K, [0.0, 0.0, 0.2, 0.0], 0.5, 30)  # emulated far beyond its limit
@@ -1352,8 +1352,8 @@ def test_every_case_the_loop_and_bisection_checks_may_draw_is_graded_alike_by_a_
     # The loop check's unseen runs (periods 0.05–0.25 s, φ0 = 0.1 rad, the discrete design) never
     # lose the rod; the bisection's unseen sets (rods falling no faster than e^{6t}) give the same
     # sample period with a student's adaptive loop as with the grader's.
-    from pendlab_grader import ex07_sampled_control as ex07
-    from pendlab_grader.reference import placed_discrete, sample_period_limit, sampled_loop
+    from pendlab_grader.ex07_sampled_control import checks as ex07
+    from pendlab_grader.ex07_sampled_control.answers import placed_discrete, sample_period_limit, sampled_loop
 
     rng = np.random.default_rng(7)
     for p in helpers.unseen_params(rng, 100):

@@ -13,7 +13,7 @@ from swing_up_answers import MISTAKES, namespace
 from pendlab import PRESETS
 from pendlab.simulation.held import forces_asked
 from pendlab_grader import CheckFailed, checks_for
-from pendlab_grader import ex08_swing_up as ex08
+from pendlab_grader.ex08_swing_up import checks as ex08
 
 ASSIGNMENT = "08-swing-up"
 CHECKS = checks_for(ASSIGNMENT)

@@ -21,7 +21,7 @@ from nbgrader_helpers import (
 
 from pendlab_grader import ASSIGNMENTS
 from pendlab_grader.checks import FASTER_RULE
-from pendlab_grader.ex07_sampled_control import SAMPLED_WEIGHTS
+from pendlab_grader.ex07_sampled_control.spec import SAMPLED_WEIGHTS
 from pendlab_grader.release import release
 
 WRITTEN = list(ASSIGNMENTS)

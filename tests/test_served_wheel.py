@@ -21,6 +21,7 @@ import pendlab_grader.checks
 import pendlab_grader.swing_up.controller
 from pendlab import publishing
 from pendlab_grader import reference
+from pendlab_grader.assignments import ASSIGNMENTS, module_of
 from pendlab_grader.swing_up import PARAMETER_RANGE
 
 
@@ -46,12 +47,12 @@ def _answers():
     """The grader's versions of the graded functions, and the design functions behind them."""
     for functions in reference.REFERENCES.values():
         yield from functions.values()
-    for helper in ("observed_loop", "sampled_loop", "sample_period_limit", "zoh"):
-        yield getattr(reference, helper)
-    module = pendlab_grader.swing_up.controller
-    for value in vars(module).values():
-        if inspect.isfunction(value) and value.__module__ == module.__name__:
-            yield value
+    # Every function of each slice's answers (observed_loop, sampled_loop, zoh …), and the design.
+    slices = [module_of(assignment, "answers") for assignment in ASSIGNMENTS]
+    for module in [*slices, pendlab_grader.swing_up.controller]:
+        for value in vars(module).values():
+            if inspect.isfunction(value) and value.__module__ == module.__name__:
+                yield value
 
 
 class _RecordingGenerator:

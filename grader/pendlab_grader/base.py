@@ -23,6 +23,8 @@ from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from typing import Any
 
+from .assignments import ASSIGNMENTS, spec
+
 __all__ = [
     "ASSIGNMENTS",
     "Answers",
@@ -32,18 +34,6 @@ __all__ = [
     "graded_check",
     "run_check",
 ]
-
-#: Assignment ids, in course order, and the module that registers each one's checks.
-ASSIGNMENTS: dict[str, str] = {
-    "01-nonlinear-model": "pendlab_grader.ex01_nonlinear_model",
-    "02-state-feedback": "pendlab_grader.ex02_state_feedback",
-    "03-feedback-on-nonlinear": "pendlab_grader.ex03_feedback_on_nonlinear",
-    "04-saturation": "pendlab_grader.ex04_saturation",
-    "05-observer": "pendlab_grader.ex05_observer",
-    "06-output-feedback": "pendlab_grader.ex06_output_feedback",
-    "07-sampled-control": "pendlab_grader.ex07_sampled_control",
-    "08-swing-up": "pendlab_grader.ex08_swing_up",
-}
 
 
 class CheckFailed(AssertionError):
@@ -162,11 +152,35 @@ _REGISTRY: dict[str, dict[str, GradedCheck]] = {}
 
 
 def graded_check(
-    assignment: str, grade_id: str, *, points: float, names: tuple[str, ...], description: str
+    assignment: str,
+    grade_id: str,
+    *,
+    points: float | None = None,
+    names: tuple[str, ...] | None = None,
+    description: str | None = None,
 ) -> Callable[[CheckFunction], CheckFunction]:
-    """Register the decorated ``check(answers, hidden)`` as the check of one test cell."""
-    if assignment not in ASSIGNMENTS:
-        raise ValueError(f"unknown assignment {assignment!r}; expected one of {list(ASSIGNMENTS)}")
+    """Register the decorated ``check(answers, hidden)`` as the check of one test cell.
+
+    The cell's points, names and description come from the assignment's spec
+    (``spec.CELLS[grade_id]``); a course of its own (one not among the slices) gives them here.
+    """
+    if assignment in ASSIGNMENTS:
+        cells = spec(assignment).CELLS
+        if grade_id not in cells:
+            raise ValueError(
+                f"{assignment}: its spec has no cell {grade_id!r}; it has {list(cells)}"
+            )
+        if (points, names, description) != (None, None, None):
+            raise ValueError(
+                f"{assignment}/{grade_id}: its points, names and description are its spec's"
+            )
+        cell = cells[grade_id]
+        points, names, description = cell.points, cell.names, cell.description
+    elif None in (points, names, description):
+        raise ValueError(
+            f"unknown assignment {assignment!r} (expected one of {list(ASSIGNMENTS)}): "
+            "a check of a course of its own gives its points, names and description"
+        )
 
     def register(check: CheckFunction) -> CheckFunction:
         checks = _REGISTRY.setdefault(assignment, {})
@@ -199,8 +213,12 @@ def checks_for(assignment: str) -> dict[str, GradedCheck]:
         raise ValueError(
             f"unknown assignment {assignment!r}; expected one of {list(ASSIGNMENTS)}"
         ) from None
-    importlib.import_module(module)
-    return dict(_REGISTRY.get(assignment, {}))
+    importlib.import_module(f"{module}.checks")
+    checks = dict(_REGISTRY.get(assignment, {}))
+    unchecked = [grade_id for grade_id in spec(assignment).CELLS if grade_id not in checks]
+    if unchecked:
+        raise RuntimeError(f"{assignment}: its spec's cells {unchecked} have no check registered")
+    return checks
 
 
 def _show_failures_as_messages() -> None:

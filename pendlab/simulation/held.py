@@ -174,7 +174,7 @@ def forces_asked(
 
     The sandboxed grader runs a student's controller this way in the confined child, where it
     lives, and gets back only the forces: it replays the run from them in its own process and
-    asks the controller again at samples it picks (``pendlab_grader.ex08_swing_up``).
+    asks the controller again at samples it picks (``pendlab_grader.ex08_swing_up.checks``).
     """
     run = held_run(
         p,

@@ -3,7 +3,7 @@
 A student's self-check (:mod:`pendlab.selfcheck`) holds no answer: it compares with expected
 values recorded here, at release, for the cases each check runs with ``hidden=False`` — the
 same calls, the same inputs and, in :mod:`pendlab.selfcheck.steps`' terms, the same tolerances
-and messages. Each assignment's cases are made by its module (``ex0N``), from its checks'
+and messages. Each assignment's cases are made by its slice's ``public`` module, from its checks'
 constants and the grader's own versions of the graded functions (:mod:`pendlab_grader.reference`),
 and written to ``pendlab/selfcheck/cases/<assignment>.json`` in the course package::
 
@@ -45,8 +45,8 @@ __all__ = [
 
 #: Where the course package keeps the recorded cases, relative to the course's root.
 CASES_FOLDER = Path("pendlab") / "selfcheck" / "cases"
-#: The module that makes each assignment's cases (``cases() -> {grade_id: [case, …]}``).
-RECORDERS = {assignment: f"{__name__}.ex{assignment[:2]}" for assignment in ASSIGNMENTS}
+#: The module of each slice that makes its cases (``cases() -> {grade_id: [case, …]}``).
+RECORDERS = {assignment: f"{package}.public" for assignment, package in ASSIGNMENTS.items()}
 #: What a recorded file says of itself.
 ABOUT = (
     "The public cases of this assignment's self-checks, recorded from the course grader's "

@@ -8,9 +8,9 @@ import numpy as np
 from pendlab.model import dynamics
 from pendlab.params import PRESETS
 
-from .. import ex01_nonlinear_model as ex01
 from ..checks import describe, reference_run, rng_for
-from .forms import arg, case, close, reader, reject, require, within
+from ..public_cases.forms import arg, case, close, reader, reject, require, within
+from . import checks as ex01
 
 __all__ = ["cases"]
 

@@ -7,13 +7,12 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .base import CheckFailed, graded_check
-from .checks import call, describe, gain_answer, linear_model, parameter_sets, poles_match
+from ..base import CheckFailed, graded_check
+from ..checks import call, describe, gain_answer, linear_model, parameter_sets, poles_match
+from . import spec
+from .spec import OTHER_POLES, POLES
 
-ASSIGNMENT = "02-state-feedback"
-#: The pole set of the lecture, and one the self-check never shows.
-POLES = (-1.0, -2.0, -3.0, -4.0)
-OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
+ASSIGNMENT = spec.ID
 
 
 def _place_gain(answers, p, poles):
@@ -40,13 +39,7 @@ def _diagnose_gain(K, p, A, B, wanted_poles=None):
     return None
 
 
-@graded_check(
-    ASSIGNMENT,
-    "place_gain",
-    points=3,
-    names=("place_gain",),
-    description="place_gain(p, poles) places the poles of A − BK where asked",
-)
+@graded_check(ASSIGNMENT, "place_gain")
 def check_place_gain(answers, hidden):
     pole_sets = [POLES, OTHER_POLES] if hidden else [POLES]
     for p in parameter_sets(f"{ASSIGNMENT}/place", hidden):
@@ -66,13 +59,7 @@ def check_place_gain(answers, hidden):
 OTHER_WEIGHTS = ((np.diag([10.0, 1.0, 100.0, 1.0]), 0.1),)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "lqr_gain",
-    points=3,
-    names=("lqr_gain",),
-    description="lqr_gain(p, Q, R) is the LQR gain of the Riccati solution for Q and R",
-)
+@graded_check(ASSIGNMENT, "lqr_gain")
 def check_lqr_gain(answers, hidden):
     weights = [(np.eye(4), 1.0)]
     if hidden:

@@ -15,8 +15,8 @@ import numpy as np
 
 from pendlab.params import PRESETS, Params
 
-from .base import CheckFailed, graded_check
-from .checks import (
+from ..base import CheckFailed, graded_check
+from ..checks import (
     as_array,
     as_trajectory,
     call,
@@ -28,7 +28,8 @@ from .checks import (
     rng_for,
     unseen_params,
 )
-from .reference import (
+from . import spec
+from .answers import (
     LONGEST_PERIOD,
     PERIOD_TOLERANCE,
     dlqr_sampled,
@@ -37,17 +38,9 @@ from .reference import (
     sampled_loop,
     zoh,
 )
+from .spec import DRAWN_PERIODS, OTHER_POLES, OTHER_WEIGHTS, POLES, SAMPLED_WEIGHTS
 
-ASSIGNMENT = "07-sampled-control"
-#: The lecture's poles, and a set the self-checks never show.
-POLES = (-1.0, -2.0, -3.0, -4.0)
-OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
-#: The hidden cases' weights besides Q = I₄, R = 1.
-OTHER_WEIGHTS = (np.diag([10.0, 1.0, 100.0, 1.0]), 0.1)
-#: The discrete LQR weights of the sampled cost, to first order in T, in the words of the notebook.
-SAMPLED_WEIGHTS = "Q_d = Q T, R_d = R T"
-#: The sample periods drawn for unseen cases [s].
-DRAWN_PERIODS = (0.05, 0.4)
+ASSIGNMENT = spec.ID
 
 
 def _unseen(label: str, n: int = 1) -> list[tuple[Params, float]]:
@@ -85,13 +78,7 @@ def _sampled_answer(answer, where: str) -> tuple[np.ndarray, np.ndarray]:
     return Phi, Gamma.reshape(4, 1)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "discretize",
-    points=1,
-    names=("discretize",),
-    description="discretize(p, T) is the zero-order-hold sampled model (Φ, Γ)",
-)
+@graded_check(ASSIGNMENT, "discretize")
 def check_discretize(answers, hidden):
     cases = [(PRESETS["A"], 0.1)]
     if hidden:
@@ -144,13 +131,7 @@ def _design_cases(label: str, hidden: bool, usual, other):
     return cases
 
 
-@graded_check(
-    ASSIGNMENT,
-    "discrete_place_gain",
-    points=2,
-    names=("discrete_place_gain",),
-    description="discrete_place_gain(p, T, poles) places the poles of Φ − ΓK_d at e^{sT}",
-)
+@graded_check(ASSIGNMENT, "discrete_place_gain")
 def check_discrete_place_gain(answers, hidden):
     for p, T, poles in _design_cases("place", hidden, POLES, OTHER_POLES):
         where = _where(p, T)
@@ -181,13 +162,7 @@ def check_discrete_place_gain(answers, hidden):
         raise CheckFailed(f"{why} ({where})")
 
 
-@graded_check(
-    ASSIGNMENT,
-    "discrete_lqr_gain",
-    points=2,
-    names=("discrete_lqr_gain",),
-    description=f"discrete_lqr_gain(p, T, Q, R) is the discrete LQR gain for {SAMPLED_WEIGHTS}",
-)
+@graded_check(ASSIGNMENT, "discrete_lqr_gain")
 def check_discrete_lqr_gain(answers, hidden):
     for p, T, (Q, R) in _design_cases("lqr", hidden, (np.eye(4), 1.0), OTHER_WEIGHTS):
         where = _where(p, T)
@@ -264,13 +239,7 @@ def _samples(value, n: int) -> np.ndarray:
     return as_trajectory(array, "X of simulate_sampled", n + 1)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "simulate_sampled",
-    points=3,
-    names=("simulate_sampled",),
-    description="simulate_sampled(p, K, x0, T, n) samples the nonlinear plant, holds u_k = −K x_k",
-)
+@graded_check(ASSIGNMENT, "simulate_sampled")
 def check_simulate_sampled(answers, hidden):
     for p, design, T, x0, n in _loop_cases(hidden):
         K = _design(p, design, T)
@@ -366,13 +335,7 @@ def period_cases(hidden: bool) -> list[tuple[Params, tuple[float, ...], str]]:
     return cases
 
 
-@graded_check(
-    ASSIGNMENT,
-    "largest_sample_period",
-    points=3,
-    names=("largest_sample_period",),
-    description="largest_sample_period(p, poles, design) is the longest T that still catches",
-)
+@graded_check(ASSIGNMENT, "largest_sample_period")
 def check_largest_sample_period(answers, hidden):
     for p, poles, design in period_cases(hidden):
         where = f"for {describe(p)}, the {design} design for the poles {list(poles)}"

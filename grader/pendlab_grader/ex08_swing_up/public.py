@@ -23,10 +23,21 @@ from pendlab.swing_up import (
     wrap_angle,
 )
 
-from .. import ex08_swing_up as ex08
 from ..checks import describe
+from ..public_cases.forms import (
+    accept,
+    case,
+    close,
+    fail,
+    norm_within,
+    reader,
+    reject,
+    require,
+    template,
+    within,
+)
 from ..swing_up import controller as swing
-from .forms import accept, case, close, fail, norm_within, reader, reject, require, template, within
+from . import checks as ex08
 
 __all__ = ["cases"]
 

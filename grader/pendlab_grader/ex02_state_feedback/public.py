@@ -8,9 +8,9 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .. import ex02_state_feedback as ex02
 from ..checks import describe, linear_model
-from .forms import accept, case, close, fail, norm_within, reader, reject
+from ..public_cases.forms import accept, case, close, fail, norm_within, reader, reject
+from . import checks as ex02
 
 __all__ = ["cases", "placed_gain_steps"]
 

@@ -7,8 +7,8 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .base import CheckFailed, graded_check
-from .checks import (
+from ..base import CheckFailed, graded_check
+from ..checks import (
     FASTER_RULE,
     as_array,
     as_observer_gain,
@@ -19,20 +19,13 @@ from .checks import (
     parameter_sets,
     poles_match,
 )
+from . import spec
+from .spec import OTHER_POLES, POLES
 
-ASSIGNMENT = "05-observer"
-POLES = (-5.0, -6.0, -7.0, -8.0)
-#: Hidden pole sets: one with repeated poles (two outputs allow multiplicity two), one faster.
-OTHER_POLES = ((-4.0, -4.0, -6.0, -6.0), (-10.0, -11.0, -12.0, -13.0))
+ASSIGNMENT = spec.ID
 
 
-@graded_check(
-    ASSIGNMENT,
-    "observability_matrix",
-    points=1,
-    names=("observability_matrix",),
-    description="observability_matrix(p) stacks C, CA, CA², CA³",
-)
+@graded_check(ASSIGNMENT, "observability_matrix")
 def check_observability_matrix(answers, hidden):
     for p in parameter_sets(f"{ASSIGNMENT}/obsv", hidden):
         A, _, C = linear_model(p)
@@ -85,13 +78,7 @@ def _diagnose(L, p, A, C, poles):
     return f"the poles of A − LC are not the requested ones for {describe(p)}"
 
 
-@graded_check(
-    ASSIGNMENT,
-    "observer_gain",
-    points=3,
-    names=("observer_gain",),
-    description="observer_gain(p, poles) is a (4, 2) L with eig(A − LC) at the requested poles",
-)
+@graded_check(ASSIGNMENT, "observer_gain")
 def check_observer_gain(answers, hidden):
     pole_sets = [POLES, *OTHER_POLES] if hidden else [POLES]
     for p in parameter_sets(f"{ASSIGNMENT}/gain", hidden):
@@ -138,13 +125,7 @@ def _poles(value, what):
     return poles
 
 
-@graded_check(
-    ASSIGNMENT,
-    "observer_poles",
-    points=2,
-    names=("observer_poles",),
-    description="observer_poles(controller_poles) are stable and faster than the controller's",
-)
+@graded_check(ASSIGNMENT, "observer_poles")
 def check_observer_poles(answers, hidden):
     cases = CONTROLLER_POLES + (OTHER_CONTROLLER_POLES if hidden else ())
     for controller in cases:

@@ -10,10 +10,8 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .. import ex07_sampled_control as ex07
 from ..checks import describe, linear_model, reference_run
-from ..reference import PERIOD_TOLERANCE, dlqr_sampled, placed_discrete, sampled_loop, zoh
-from .forms import (
+from ..public_cases.forms import (
     accept,
     arg,
     case,
@@ -28,6 +26,8 @@ from .forms import (
     require,
     within,
 )
+from . import checks as ex07
+from .answers import PERIOD_TOLERANCE, dlqr_sampled, placed_discrete, sampled_loop, zoh
 
 __all__ = ["cases"]
 

@@ -7,10 +7,11 @@ import numpy as np
 from pendlab.model import dynamics, energy
 from pendlab.params import PRESETS, Params
 
-from .base import CheckFailed, graded_check
-from .checks import as_array, as_trajectory, call, describe, reference_run, rng_for, unseen_params
+from ..base import CheckFailed, graded_check
+from ..checks import as_array, as_trajectory, call, describe, reference_run, rng_for, unseen_params
+from . import spec
 
-ASSIGNMENT = "01-nonlinear-model"
+ASSIGNMENT = spec.ID
 _DERIVATIVES = ("ṙ", "v̇", "φ̇", "ω̇")
 
 
@@ -25,13 +26,7 @@ def _fmt(x: np.ndarray) -> str:
     return "(" + ", ".join(f"{value:.3g}" for value in x) + ")"
 
 
-@graded_check(
-    ASSIGNMENT,
-    "invpend",
-    points=3,
-    names=("invpend",),
-    description="invpend(x, u, p) equals ẋ = f(x) + g(x)u, equation (11), at random states",
-)
+@graded_check(ASSIGNMENT, "invpend")
 def check_invpend(answers, hidden):
     rng = rng_for(f"{ASSIGNMENT}/invpend")
     sets = list(PRESETS.values())
@@ -84,13 +79,7 @@ def _trajectory(answers, p: Params, x0, t: np.ndarray) -> np.ndarray:
     return x
 
 
-@graded_check(
-    ASSIGNMENT,
-    "simulate_open_loop",
-    points=3,
-    names=("simulate_open_loop",),
-    description="simulate_open_loop(p, x0, t) follows the nonlinear model: the fall, the energy",
-)
+@graded_check(ASSIGNMENT, "simulate_open_loop")
 def check_simulate_open_loop(answers, hidden):
     t = np.linspace(0.0, 4.0, 401)
     cases = [(PRESETS["A"], (0.0, 0.0, 0.1, 0.0))]

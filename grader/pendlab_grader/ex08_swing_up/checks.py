@@ -35,14 +35,12 @@ from pendlab.swing_up import (
 from pendlab_grader.swing_up import controller as swing
 from pendlab_grader.swing_up import draw_params
 
-from .base import CheckFailed, graded_check
-from .checks import as_array, call, describe, gain_answer, rng_for
+from ..base import CheckFailed, graded_check
+from ..checks import as_array, call, describe, gain_answer, rng_for
+from . import spec
+from .spec import UNSEEN, WEIGHTS
 
-ASSIGNMENT = "08-swing-up"
-#: The balancing gain's weights in the task: Q = diag(10, 1, 10, 1), R = 1, at 100 Hz.
-WEIGHTS = (10.0, 1.0, 10.0, 1.0)
-#: How many unseen parameter sets the hidden cases draw from exercise 8's range.
-UNSEEN = 3
+ASSIGNMENT = spec.ID
 
 
 def _cases(label: str, hidden: bool, visible: tuple[str, ...] = ("A",)) -> list[Params]:
@@ -79,13 +77,7 @@ def _gain(p: Params) -> np.ndarray:
 # --- the rod's energy ----------------------------------------------------------------------
 
 
-@graded_check(
-    ASSIGNMENT,
-    "rod_energy",
-    points=1,
-    names=("rod_energy",),
-    description="rod_energy(x, p) is E = (2/3) m l² ω² + m g l cos φ",
-)
+@graded_check(ASSIGNMENT, "rod_energy")
 def check_rod_energy(answers, hidden):
     states = np.column_stack([equilibrium("hanging"), equilibrium("upright"), _states("energy", 6)])
     for p in _cases("energy", hidden):
@@ -127,13 +119,7 @@ SIGNIFICANT_ERROR = 0.05
 SIGNIFICANT_RATE = 0.1
 
 
-@graded_check(
-    ASSIGNMENT,
-    "pumping_acceleration",
-    points=2,
-    names=("pumping_acceleration",),
-    description="pumping_acceleration(x, p) moves the rod's energy towards E_up, |a| ≤ g",
-)
+@graded_check(ASSIGNMENT, "pumping_acceleration")
 def check_pumping_acceleration(answers, hidden):
     for p in _cases("pumping", hidden):
         mgl, w0 = p.m * p.g * p.l, swing._rod_rate(p)
@@ -188,13 +174,7 @@ def _cart_acceleration(p: Params, x, u: float) -> float:
     return kernel.rates(coefficients(p), x[1], x[2], x[3], u, math.sin, math.cos)[1]
 
 
-@graded_check(
-    ASSIGNMENT,
-    "swing_up_force",
-    points=2,
-    names=("swing_up_force",),
-    description="swing_up_force(x, p, u_max) gives the cart a_pump − k_r r − k_v v, clipped",
-)
+@graded_check(ASSIGNMENT, "swing_up_force")
 def check_swing_up_force(answers, hidden):
     for p in _cases("force", hidden):
         where = f"for {describe(p)}, u_max = {U_MAX:g} N"
@@ -250,13 +230,7 @@ def check_swing_up_force(answers, hidden):
 # --- the balancing gain --------------------------------------------------------------------
 
 
-@graded_check(
-    ASSIGNMENT,
-    "balancing_gain",
-    points=1,
-    names=("balancing_gain",),
-    description="balancing_gain(p) is discrete LQR at 100 Hz, Q = diag(10, 1, 10, 1), R = 1",
-)
+@graded_check(ASSIGNMENT, "balancing_gain")
 def check_balancing_gain(answers, hidden):
     for p in _cases("gain", hidden):
         where = f"for {describe(p)}"
@@ -320,13 +294,7 @@ def _balanced(p: Params, K: np.ndarray, x) -> bool:
     return run.stopped is None and criteria.caught(run.x)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "in_balancing_region",
-    points=2,
-    names=("in_balancing_region",),
-    description="in_balancing_region(x, K, u_max) holds at upright and only where K catches",
-)
+@graded_check(ASSIGNMENT, "in_balancing_region")
 def check_in_balancing_region(answers, hidden):
     for p in _cases("region", hidden):
         K = _gain(p)
@@ -465,16 +433,7 @@ def _run(controller, p: Params, where: str):
     return run
 
 
-@graded_check(
-    ASSIGNMENT,
-    "swing_up_controller",
-    points=4,
-    names=("swing_up_controller",),
-    description=(
-        "swing_up_controller(p, u_max) swings the rod up from hanging and holds it, run at "
-        "100 Hz with the force clipped"
-    ),
-)
+@graded_check(ASSIGNMENT, "swing_up_controller")
 def check_swing_up_controller(answers, hidden):
     for p in _cases("controller", hidden, visible=("A", "B")):
         where = f"for {describe(p)}, u_max = {U_MAX:g} N"

@@ -10,9 +10,9 @@ import numpy as np
 from pendlab.params import PRESETS
 from pendlab.selfcheck.reading import show_poles
 
-from .. import ex05_observer as ex05
 from ..checks import FASTER_RULE, describe, linear_model
-from .forms import accept, case, close, fail, reader, reject, require, within
+from ..public_cases.forms import accept, case, close, fail, reader, reject, require, within
+from . import checks as ex05
 
 __all__ = ["cases"]
 

@@ -7,8 +7,8 @@ import numpy as np
 
 from pendlab.params import PRESETS, Params
 
-from .base import CheckFailed, graded_check
-from .checks import (
+from ..base import CheckFailed, graded_check
+from ..checks import (
     as_array,
     as_trajectory,
     call,
@@ -19,11 +19,10 @@ from .checks import (
     rng_for,
     unseen_params,
 )
+from . import spec
+from .spec import POLES, T_FINAL
 
-ASSIGNMENT = "04-saturation"
-POLES = (-1.0, -2.0, -3.0, -4.0)
-#: How long a run lasts before "caught" is decided [s]; the notebook states the same.
-T_FINAL = 15.0
+ASSIGNMENT = spec.ID
 
 
 def gain(p: Params, design: str) -> np.ndarray:
@@ -42,13 +41,7 @@ def _where(p, design, u_max) -> str:
     return f"for {describe(p)}, the {design} gain and u_max = {u_max:g} N"
 
 
-@graded_check(
-    ASSIGNMENT,
-    "simulate_saturated",
-    points=3,
-    names=("simulate_saturated",),
-    description="simulate_saturated(p, K, x0, u_max, t) is the loop u = sat(−K x) on the model",
-)
+@graded_check(ASSIGNMENT, "simulate_saturated")
 def check_simulate_saturated(answers, hidden):
     t = np.linspace(0.0, 10.0, 501)
     cases = [(PRESETS["A"], "place", 2.0, (0.0, 0.0, 0.15, 0.0))]
@@ -104,13 +97,7 @@ def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) 
     return low
 
 
-@graded_check(
-    ASSIGNMENT,
-    "largest_angle",
-    points=3,
-    names=("largest_angle",),
-    description="largest_angle(p, K, u_max) is the largest start angle the saturated loop catches",
-)
+@graded_check(ASSIGNMENT, "largest_angle")
 def check_largest_angle(answers, hidden):
     cases = [(PRESETS["A"], "lqr", 2.0)]
     if hidden:

@@ -7,8 +7,8 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .base import CheckFailed, graded_check
-from .checks import (
+from ..base import CheckFailed, graded_check
+from ..checks import (
     as_trajectory,
     call,
     catch_outcome,
@@ -20,11 +20,10 @@ from .checks import (
     rng_for,
     unseen_params,
 )
+from . import spec
+from .spec import POLES, T_CAUGHT
 
-ASSIGNMENT = "03-feedback-on-nonlinear"
-POLES = (-1.0, -2.0, -3.0, -4.0)
-#: The time by which the rod must be upright and at rest [s].
-T_CAUGHT = 15.0
+ASSIGNMENT = spec.ID
 
 
 def _stable(A, B, K) -> bool:
@@ -53,13 +52,7 @@ def _require_catch(p, K, angles, who: str) -> None:
             )
 
 
-@graded_check(
-    ASSIGNMENT,
-    "gains_on_nonlinear",
-    points=2,
-    names=("place_gain", "lqr_gain"),
-    description="both gains of exercise 2 catch the nonlinear pendulum from small angles",
-)
+@graded_check(ASSIGNMENT, "gains_on_nonlinear")
 def check_gains_on_nonlinear(answers, hidden):
     angles = (0.1, 0.2, -0.25) if hidden else (0.1, 0.2)
     for p in parameter_sets(f"{ASSIGNMENT}/gains", hidden):
@@ -80,13 +73,7 @@ def _linear_run(p, K, x0, t):
     return np.asarray(control.initial_response(closed, t, x0).states)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "simulate_feedback",
-    points=3,
-    names=("simulate_feedback",),
-    description="simulate_feedback(p, K, x0, t) is the nonlinear closed loop u = −Kx",
-)
+@graded_check(ASSIGNMENT, "simulate_feedback")
 def check_simulate_feedback(answers, hidden):
     t = np.linspace(0.0, 8.0, 401)
     cases = [(PRESETS["A"], "place", (0.0, 0.0, 0.5, 0.0))]
@@ -137,13 +124,7 @@ def check_simulate_feedback(answers, hidden):
 DESIGN_ANGLES = (0.5, 0.9, -0.9)
 
 
-@graded_check(
-    ASSIGNMENT,
-    "catching_gain",
-    points=2,
-    names=("catching_gain",),
-    description="catching_gain(p) catches the nonlinear pendulum from |φ0| = 0.9 rad",
-)
+@graded_check(ASSIGNMENT, "catching_gain")
 def check_catching_gain(answers, hidden):
     for p in parameter_sets(f"{ASSIGNMENT}/design", hidden, visible=("A", "C")):
         where = f"for {describe(p)}"

@@ -7,9 +7,22 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .. import ex04_saturation as ex04
 from ..checks import reference_run
-from .forms import accept, arg, case, close, fail, law, part, parts, reader, reject, require, within
+from ..public_cases.forms import (
+    accept,
+    arg,
+    case,
+    close,
+    fail,
+    law,
+    part,
+    parts,
+    reader,
+    reject,
+    require,
+    within,
+)
+from . import checks as ex04
 
 __all__ = ["cases"]
 

@@ -14,8 +14,8 @@ import scipy.linalg
 from pendlab.noise import noise_sequences
 from pendlab.params import PRESETS, Params
 
-from .base import CheckFailed, graded_check
-from .checks import (
+from ..base import CheckFailed, graded_check
+from ..checks import (
     FASTER_RULE,
     as_array,
     as_observer_gain,
@@ -29,30 +29,24 @@ from .checks import (
     rng_for,
     unseen_params,
 )
-from .reference import observed_loop
+from . import spec
+from .answers import observed_loop
+from .spec import (
+    ACTUATOR_NOISE,
+    ESTIMATED,
+    GRID,
+    KALMAN_ADVANTAGE,
+    KALMAN_FROM,
+    KALMAN_GRID,
+    PLACED_OBSERVER_POLES,
+    SENSOR_NOISE,
+    SETTLED,
+    SIM_GRID,
+    T_FINAL,
+    X0,
+)
 
-ASSIGNMENT = "06-output-feedback"
-T_FINAL = 8.0
-#: The time grid of the design check's runs: the noise samples sit on it.
-GRID = np.linspace(0.0, T_FINAL, 401)
-#: The grid the student's simulation is compared on (the task names the same).
-SIM_GRID = np.linspace(0.0, 4.0, 201)
-#: The Kalman comparison: runs from rest on this grid, errors averaged from KALMAN_FROM s on.
-KALMAN_GRID = np.linspace(0.0, 10.0, 501)
-KALMAN_FROM = 2.0
-#: The start of the graded runs: the rod leans, the observer starts from x̂0 = 0.
-X0 = (0.0, 0.0, 0.1, 0.0)
-SENSOR_NOISE = (0.001, 0.001)
-ACTUATOR_NOISE = 0.1
-#: Settled over the last 3 s: |r| < 0.1 m, |φ| < 0.02 rad; the estimation error below these.
-SETTLED = np.array([0.1, np.inf, 0.02, np.inf])
-ESTIMATED = np.array([0.01, 0.05, 0.01, 0.05])
-#: The hand-placed observer the Kalman gain is compared with.
-PLACED_OBSERVER_POLES = (-5.0, -6.0, -7.0, -8.0)
-#: Cases are drawn only where linear theory puts the Kalman gain's steady-state error variance
-#: (the trace of its covariance) below this fraction of the placed observer's, so that one
-#: simulated run tells them apart on every case drawn (tests/test_checks.py measures it).
-KALMAN_ADVANTAGE = 0.7
+ASSIGNMENT = spec.ID
 
 
 def _noise(label: str, sensor=SENSOR_NOISE, actuator=ACTUATOR_NOISE, grid=GRID):
@@ -100,13 +94,7 @@ def design_cases(hidden: bool) -> list[Params]:
     return sets
 
 
-@graded_check(
-    ASSIGNMENT,
-    "output_feedback_gains",
-    points=2,
-    names=("output_feedback_gains",),
-    description="with your K and L the noisy nonlinear loop settles and the estimate converges",
-)
+@graded_check(ASSIGNMENT, "output_feedback_gains")
 def check_output_feedback_gains(answers, hidden):
     for p in design_cases(hidden):
         noise = _noise(f"{ASSIGNMENT}/gains/noise/{describe(p)}", *DESIGN_NOISE)
@@ -156,13 +144,7 @@ def _diagnose(x, xhat, u, reference, where: str) -> None:
         )
 
 
-@graded_check(
-    ASSIGNMENT,
-    "simulate_output_feedback",
-    points=3,
-    names=("simulate_output_feedback",),
-    description="simulate_output_feedback(...) is the observed loop on the given noise sequences",
-)
+@graded_check(ASSIGNMENT, "simulate_output_feedback")
 def check_simulate_output_feedback(answers, hidden):
     grid = SIM_GRID
     cases = [(PRESETS["A"], X0, _noise(f"{ASSIGNMENT}/sim/A", grid=grid))]
@@ -246,13 +228,7 @@ def kalman_cases(hidden: bool) -> list[tuple[Params, float, tuple[float, float]]
     return cases
 
 
-@graded_check(
-    ASSIGNMENT,
-    "kalman_gain",
-    points=2,
-    names=("kalman_gain",),
-    description="kalman_gain(p, QN, RN) is the steady-state Kalman gain, and it beats the placed L",
-)
+@graded_check(ASSIGNMENT, "kalman_gain")
 def check_kalman_gain(answers, hidden):
     for p, actuator, sensor in kalman_cases(hidden):
         noise = _noise(f"{ASSIGNMENT}/kalman/{describe(p)}", sensor, actuator, grid=KALMAN_GRID)

@@ -8,9 +8,9 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .. import ex03_feedback_on_nonlinear as ex03
 from ..checks import describe, linear_model, reference_run
-from .forms import accept, arg, case, close, fail, reader, reject, require, within
+from ..public_cases.forms import accept, arg, case, close, fail, reader, reject, require, within
+from . import checks as ex03
 
 __all__ = ["cases", "catch_steps"]
 

@@ -9,10 +9,10 @@ import numpy as np
 
 from pendlab.params import PRESETS
 
-from .. import ex06_output_feedback as ex06
 from ..checks import FASTER_RULE, describe, linear_model, rng_for
-from ..reference import observed_loop
-from .forms import case, close, part, parts, reader, reject, require, within
+from ..public_cases.forms import case, close, part, parts, reader, reject, require, within
+from . import checks as ex06
+from .answers import observed_loop
 
 __all__ = ["cases"]
 

@@ -1,0 +1,32 @@
+"""The spec of exercise 2: its graded cells and the constants its checks use."""
+
+from __future__ import annotations
+
+from pendlab.design import CONTROLLER_POLES
+
+from ..specs import Cell
+
+#: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
+ID = "02-state-feedback"
+
+#: The pole set of the lecture, and one the self-check never shows.
+POLES = CONTROLLER_POLES
+OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
+
+#: The autograded test cells, by grade_id, in notebook order.
+CELLS = {
+    "place_gain": Cell(
+        points=3,
+        names=("place_gain",),
+        description="place_gain(p, poles) places the poles of A − BK where asked",
+    ),
+    "lqr_gain": Cell(
+        points=3,
+        names=("lqr_gain",),
+        description="lqr_gain(p, Q, R) is the LQR gain of the Riccati solution for Q and R",
+    ),
+}
+
+#: The graded functions that build a loop (or write a controller): pendlab's simulation is
+#: withheld while they are checked, since the exercise asks for the loop to be built.
+LOOP_FUNCTIONS = frozenset()

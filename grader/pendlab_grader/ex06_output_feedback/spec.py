@@ -1,0 +1,61 @@
+"""The spec of exercise 6: its graded cells and the constants its checks use."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pendlab.design import OBSERVER_POLES
+
+from ..specs import Cell
+
+#: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
+ID = "06-output-feedback"
+
+T_FINAL = 8.0
+#: The time grid of the design check's runs: the noise samples sit on it.
+GRID = np.linspace(0.0, T_FINAL, 401)
+#: The grid the student's simulation is compared on (the task names the same).
+SIM_GRID = np.linspace(0.0, 4.0, 201)
+#: The Kalman comparison: runs from rest on this grid, errors averaged from KALMAN_FROM s on.
+KALMAN_GRID = np.linspace(0.0, 10.0, 501)
+KALMAN_FROM = 2.0
+#: The start of the graded runs: the rod leans, the observer starts from x̂0 = 0.
+X0 = (0.0, 0.0, 0.1, 0.0)
+SENSOR_NOISE = (0.001, 0.001)
+ACTUATOR_NOISE = 0.1
+#: Settled over the last 3 s: |r| < 0.1 m, |φ| < 0.02 rad; the estimation error below these.
+SETTLED = np.array([0.1, np.inf, 0.02, np.inf])
+ESTIMATED = np.array([0.01, 0.05, 0.01, 0.05])
+#: The hand-placed observer the Kalman gain is compared with.
+PLACED_OBSERVER_POLES = OBSERVER_POLES
+#: Cases are drawn only where linear theory puts the Kalman gain's steady-state error variance
+#: (the trace of its covariance) below this fraction of the placed observer's, so that one
+#: simulated run tells them apart on every case drawn (tests/test_checks.py measures it).
+KALMAN_ADVANTAGE = 0.7
+
+#: The autograded test cells, by grade_id, in notebook order.
+CELLS = {
+    "output_feedback_gains": Cell(
+        points=2,
+        names=("output_feedback_gains",),
+        description="with your K and L the noisy nonlinear loop settles and the estimate converges",
+    ),
+    "simulate_output_feedback": Cell(
+        points=3,
+        names=("simulate_output_feedback",),
+        description=(
+            "simulate_output_feedback(...) is the observed loop on the given noise sequences"
+        ),
+    ),
+    "kalman_gain": Cell(
+        points=2,
+        names=("kalman_gain",),
+        description=(
+            "kalman_gain(p, QN, RN) is the steady-state Kalman gain, and it beats the placed L"
+        ),
+    ),
+}
+
+#: The graded functions that build a loop (or write a controller): pendlab's simulation is
+#: withheld while they are checked, since the exercise asks for the loop to be built.
+LOOP_FUNCTIONS = frozenset({"simulate_output_feedback"})

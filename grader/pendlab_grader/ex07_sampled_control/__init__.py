@@ -1,0 +1,1 @@
+"""Exercise 7's slice of the grader: its ``spec``, ``checks``, ``answers`` and ``public`` cases."""
