@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from pendlab import criteria, simulation
 from pendlab.model import linearize
-from pendlab.params import PRESETS, Params, as_params
+from pendlab.params import GRAVITY, PRESETS, Params, as_params
 from pendlab.selfcheck import reading
 from pendlab.selfcheck.poles import FASTER_RULE, observer_is_faster, poles_match
 from pendlab.simulation.reference import FOLLOW_SWINGS, Stops
@@ -74,13 +74,14 @@ def rng_for(label: str) -> np.random.Generator:
 
 
 def unseen_params(rng: np.random.Generator, n: int) -> list[Params]:
-    """`n` parameter sets none of the presets has: other masses, lengths and frictions."""
+    """`n` parameter sets none of the presets has: other masses, lengths and frictions, the
+    presets' gravity."""
     return [
         Params(
             M=rng.uniform(0.3, 2.0),
             m=rng.uniform(0.05, 1.5),
             l=rng.uniform(0.2, 1.5),
-            g=9.81,
+            g=GRAVITY,
             b=rng.choice([0.0, rng.uniform(0.5, 8.0)]),
         )
         for _ in range(n)
