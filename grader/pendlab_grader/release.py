@@ -1,9 +1,9 @@
 """The release step: the registry's grade_ids and points written into the solution notebooks.
 
-The registered checks (the :func:`~pendlab_grader.base.graded_check` decorators of
-``grader/pendlab_grader/ex0N_*.py``) are the one place where the grade_id and the points of an
-autograded test cell are defined. Before ``nbgrader generate_assignment`` copies the instructor's
-notebooks from ``solutions/`` to ``exercises/``, ``make release`` runs this step::
+The cells of each assignment's spec (``grader/pendlab_grader/ex0N_*/spec.py``, whose checks
+:func:`~pendlab_grader.base.graded_check` registers) are the one place where the grade_id and the
+points of an autograded test cell are defined. Before ``nbgrader generate_assignment`` copies the
+instructor's notebooks from ``solutions/`` to ``exercises/``, ``make release`` runs this step::
 
     python -m pendlab_grader.release [--check] [ASSIGNMENT ...]
 
