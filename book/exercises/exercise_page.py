@@ -3,11 +3,13 @@
 The pages compute these from the notebook in ``exercises/<id>/`` and from ``_config.yml``, so that
 a change of points or of the course's repository shows up in the book without editing a page.
 
-What each check runs is described once per assignment, in :data:`CHECKS`, and the page checks the
-description against the course's grading code while the book is built: the graded cells and
-their points against the released notebook and the registered checks, and the presets and the
-number of unseen parameter sets against a run of each check (visible and hidden) with the
-grader's own answers. A check that changes its cases without this description stops the build.
+What each check runs is described once per assignment, in its spec's ``PAGE`` (the grader's
+``pendlab_grader.ex0N_*.spec``), and the page checks the description against the course's
+grading code while the book is built: the graded cells and their points against the released
+notebook and the registered checks, and the presets and the number of unseen parameter sets
+against a run of each check (visible and hidden) with the grader's own answers. A check that
+changes its cases without this description stops the build. Where the grader is not installed
+(a reader's environment), the page shows what the self-checks' recorded data say.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import importlib.resources
 import importlib.util
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
 from html import escape
 from pathlib import Path
 from urllib.parse import urlencode
@@ -128,423 +129,6 @@ def launch_links(assignment: str) -> LaunchLinks:
 # --- what each check runs ----------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class Check:
-    """What one autograded test cell's check runs, in the words of its exercise page.
-
-    Attributes
-    ----------
-    visible : tuple of str
-        The presets the self-check (the visible test) uses.
-    hidden_presets : tuple of str
-        The presets only the grader adds.
-    unseen : int
-        How many parameter sets the grader draws besides the presets, per student.
-    runs : str
-        What the self-check calls and on which cases (poles, starts, limits, noise).
-    hidden : str
-        The cases the grader adds besides presets and parameter sets ("" if none).
-    against : str
-        What the answer is compared with, or which property it must have.
-    uses : tuple of str
-        Other graded functions that the graded one typically calls; the grader's versions of
-        them stand in while it is graded.
-    """
-
-    visible: tuple[str, ...]
-    hidden_presets: tuple[str, ...]
-    unseen: int
-    runs: str
-    hidden: str
-    against: str
-    uses: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class ByHand:
-    """A cell a person grades."""
-
-    what: str
-
-
-def _caught(seconds: float = 15) -> str:
-    return (
-        f"caught in the course's one sense: the rod never falls and after {seconds:g} s it is "
-        "upright and still (|φ| < 0.01 rad, |ω| < 0.05 rad/s)"
-    )
-
-
-#: Per assignment, in notebook order: what each graded cell's check runs.
-CHECKS: dict[str, dict[str, Check | ByHand]] = {
-    "01-nonlinear-model": {
-        "invpend": Check(
-            visible=("A", "B", "C"),
-            hidden_presets=(),
-            unseen=3,
-            runs="`invpend(x, u, p)` at 8 random states x and forces u for each parameter set",
-            hidden="",
-            against="the grader's right-hand side of equation (11), to a relative 10⁻⁶",
-        ),
-        "simulate_open_loop": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=1,
-            runs="`simulate_open_loop(p, x0, t)` for 4 s from φ0 = 0.1 rad, at rest",
-            hidden="a start near hanging (φ0 = π − 0.3 rad, preset B) and a moving one (preset C)",
-            against=(
-                "the grader's own run: the time the rod falls (within 0.02 s), the energy "
-                "where there is no friction, and the whole trajectory (to 10⁻³)"
-            ),
-            uses=("invpend",),
-        ),
-    },
-    "02-state-feedback": {
-        "place_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`place_gain(p, poles)` for the poles {−1, −2, −3, −4}",
-            hidden="the poles {−1.5, −2.5, −3, −6}",
-            against="the requested poles: the eigenvalues of A − BK of the upright linearisation",
-        ),
-        "lqr_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`lqr_gain(p, Q, R)` for Q = I₄, R = 1",
-            hidden="the weights Q = diag(10, 1, 100, 1), R = 0.1",
-            against="the LQR gain of the Riccati solution (`control.lqr`), to a relative 10⁻⁴",
-        ),
-    },
-    "03-feedback-on-nonlinear": {
-        "gains_on_nonlinear": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs=(
-                "your `place_gain` for the poles {−1, −2, −3, −4} and your `lqr_gain` for "
-                "Q = I₄, R = 1, in the grader's nonlinear model under u = −Kx from φ0 = 0.1 and "
-                "0.2 rad"
-            ),
-            hidden="the start φ0 = −0.25 rad",
-            against=f"each run must be {_caught()}; A − BK must be stable",
-        ),
-        "simulate_feedback": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs=(
-                "`simulate_feedback(p, K, x0, t)` for 8 s from φ0 = 0.5 rad, with the grader's "
-                "gain for the poles {−1, −2, −3, −4}"
-            ),
-            hidden=(
-                "other starts, some moving, and the grader's LQR gain (Q = I₄, R = 1) on "
-                "preset B and on the unseen parameters"
-            ),
-            against="the grader's own run of the nonlinear loop (to 10⁻³)",
-        ),
-        "catching_gain": Check(
-            visible=("A", "C"),
-            hidden_presets=("B",),
-            unseen=2,
-            runs=(
-                "`catching_gain(p)` in the grader's nonlinear model from φ0 = 0.5, 0.9 and "
-                "−0.9 rad, at rest"
-            ),
-            hidden="",
-            against=f"A − BK must be stable and each run {_caught()}",
-            uses=("place_gain", "lqr_gain"),
-        ),
-    },
-    "04-saturation": {
-        "simulate_saturated": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=1,
-            runs=(
-                "`simulate_saturated(p, K, x0, u_max, t)` for 10 s from φ0 = 0.15 rad with the "
-                "grader's gain for the poles {−1, −2, −3, −4} and u_max = 2 N"
-            ),
-            hidden=(
-                "the LQR gain (Q = I₄, R = 1), the limits 1, 3 and 5 N, other starts, and "
-                "preset A once more"
-            ),
-            against=(
-                "U must stay within ±u_max and be sat(−Kx) of your own X, and X must follow the "
-                "grader's own run (to 10⁻³); a plant driven by the unsaturated −Kx is named"
-            ),
-        ),
-        "largest_angle": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=1,
-            runs="`largest_angle(p, K, u_max)` with the grader's LQR gain and u_max = 2 N",
-            hidden="the gain for the poles {−1, −2, −3, −4} at 5 N, and the LQR gain at 3 N",
-            against=(
-                "the grader's own bisection — the lower end of the final interval, shorter than "
-                f"0.001 rad, each start judged {_caught()} — within 0.01 rad + 2 %"
-            ),
-            uses=("simulate_saturated",),
-        ),
-        "interpretation": ByHand(
-            "Your comparison of the two gains' largest angles on presets A and B, and of the "
-            "bound the unstable mode sets at 2 N, with the reason: read by the instructor."
-        ),
-    },
-    "05-observer": {
-        "observability_matrix": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`observability_matrix(p)`",
-            hidden="",
-            against="[C; CA; CA²; CA³] of the upright linearisation (`control.obsv`), shape (8, 4)",
-        ),
-        "observer_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`observer_gain(p, poles)` for the poles {−5, −6, −7, −8}",
-            hidden="the poles {−4, −4, −6, −6} (repeated) and {−10, −11, −12, −13}",
-            against="the requested poles: the eigenvalues of A − LC, with L of shape (4, 2)",
-        ),
-        "observer_poles": Check(
-            visible=(),
-            hidden_presets=(),
-            unseen=0,
-            runs="`observer_poles(controller_poles)` for the controller poles {−1, −2, −3, −4}",
-            hidden=(
-                "slower and faster controller poles, and complex ones as LQR gives them "
-                "({−1 ± 0.8j, −3.5 ± 1.2j})"
-            ),
-            against=(
-                "the rule: four stable poles, complex ones in conjugate pairs, every one left "
-                "of every controller pole"
-            ),
-        ),
-    },
-    "06-output-feedback": {
-        "output_feedback_gains": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=1,
-            runs=(
-                "`output_feedback_gains(p)`, then the grader's own noisy nonlinear loop "
-                "u = −K x̂ + w, y = C x + η with your K and L, for 8 s from φ0 = 0.1 rad, "
-                "x̂(0) = 0, noise drawn with σ_w = 0.1 N, σ_η = (0.001 m, 0.001 rad)"
-            ),
-            hidden="",
-            against=(
-                "A − BK and A − LC stable, every observer pole left of every controller pole; "
-                "over the last 3 s |r| < 0.1 m, |φ| < 0.02 rad and a small estimation error"
-            ),
-        ),
-        "simulate_output_feedback": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=1,
-            runs=(
-                "`simulate_output_feedback(p, K, L, x0, t, w, eta)` for 4 s in steps of 0.02 s "
-                "from φ0 = 0.1 rad, with the grader's placed gains (controller {−1, −2, −3, −4}, "
-                "observer {−5, −6, −7, −8}) and noise σ_w = 0.1 N, σ_η = (0.001 m, 0.001 rad)"
-            ),
-            hidden="other starts and noise levels (σ_w from 0.05 to 0.2 N, other σ_η)",
-            against=(
-                "the grader's own run on the very same noise sequences: X, X̂ and U, to a "
-                "relative 10⁻³"
-            ),
-        ),
-        "kalman_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=1,
-            runs=(
-                "`kalman_gain(p, QN, RN)` for the intensities of noise with σ_w = 0.1 N, "
-                "σ_η = (0.001 m, 0.001 rad), Δt = 0.02 s"
-            ),
-            hidden=(
-                "other noise levels; the unseen parameters are drawn only where linear theory "
-                "puts the Kalman gain clearly ahead of the placed observer"
-            ),
-            against=(
-                "the steady-state Kalman gain (`control.lqe`, to a relative 10⁻³); then, on the "
-                "same noise sequences, the placed loop's estimation error from 2 s on must be "
-                "smaller with your L than with the observer placed at {−5, −6, −7, −8}"
-            ),
-        ),
-    },
-    "07-sampled-control": {
-        "discretize": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`discretize(p, T)` for the sample period T = 0.1 s",
-            hidden="T = 0.05 and 0.3 s, and periods drawn between 0.05 and 0.4 s",
-            against=(
-                "Φ = e^{AT} and Γ = ∫₀ᵀ e^{Aσ} dσ B of the upright linearisation, to a relative "
-                "10⁻⁶; Euler's I + AT is named"
-            ),
-        ),
-        "discrete_place_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`discrete_place_gain(p, T, poles)` for T = 0.1 s and the poles {−1, −2, −3, −4}",
-            hidden="T = 0.2 and 0.05 s, drawn periods, and the poles {−1.5, −2.5, −3, −6}",
-            against=(
-                "the poles of Φ − ΓK_d must be e^{sT} of the requested poles s: K_d is compared "
-                "with the one gain that puts them there (to a relative 10⁻⁴), or its poles with "
-                "them (to 10⁻³); poles at 1 + sT and a gain placed for A − BK are named"
-            ),
-            uses=("discretize",),
-        ),
-        "discrete_lqr_gain": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=2,
-            runs="`discrete_lqr_gain(p, T, Q, R)` for T = 0.1 s, Q = I₄, R = 1",
-            hidden=(
-                "T = 0.2 and 0.05 s, drawn periods, and the weights Q = diag(10, 1, 100, 1), "
-                "R = 0.1"
-            ),
-            against=(
-                "the gain of `control.dlqr` on the sampled model for Q_d = Q T, R_d = R T (the "
-                "same as for Q and R unscaled), to a relative 10⁻⁴; the continuous LQR gain is "
-                "named"
-            ),
-            uses=("discretize",),
-        ),
-        "simulate_sampled": Check(
-            visible=("A",),
-            hidden_presets=("B", "C"),
-            unseen=1,
-            runs=(
-                "`simulate_sampled(p, K, x0, T, n)` for 50 samples of 0.1 s from φ0 = 0.2 rad, "
-                "with the grader's gain placed for T at the images of {−1, −2, −3, −4}"
-            ),
-            hidden=(
-                "the continuous placed gain at T = 0.05 s, the discrete LQR gain at 0.25 s, other "
-                "starts, and a period drawn between 0.05 and 0.25 s — 5 s each"
-            ),
-            against=(
-                "the grader's own sampled-data loop on the nonlinear model: X at every sample to "
-                "10⁻³, and U[k] = −K X[:, k]; a force applied one sample late, or computed from "
-                "x(t) between the samples, is named"
-            ),
-        ),
-        "largest_sample_period": Check(
-            visible=("A",),
-            hidden_presets=("C",),
-            unseen=2,
-            runs=(
-                "`largest_sample_period(p, poles, design)` for the poles {−1, −2, −3, −4}, the "
-                "continuous design"
-            ),
-            hidden=(
-                "the discrete design on presets A and C and on an unseen set, and the poles "
-                "{−1.5, −2.5, −3, −6} emulated on another; the unseen sets have a rod that "
-                "falls no faster than e^{6t}"
-            ),
-            against=(
-                "the grader's own bisection — the lower end of the final interval, shorter than "
-                f"0.001 s, each period judged {_caught()} from φ0 = 0.2 rad — within 0.005 s + 2 %"
-            ),
-            uses=("simulate_sampled", "discrete_place_gain"),
-        ),
-        "interpretation": ByHand(
-            "Your comparison of the longest sample periods of the emulated and the discrete "
-            "design on presets A and C, with the reasons each fails where it does: read by the "
-            "instructor."
-        ),
-    },
-    "08-swing-up": {
-        "rod_energy": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=3,
-            runs="`rod_energy(x, p)` hanging, upright and at 6 states of all angles and rates",
-            hidden="",
-            against=(
-                "E = (2/3) m l² ω² + m g l cos φ to a relative 10⁻⁶; the point mass's "
-                "(1/2) m l² ω², the whole system's energy and a reversed potential are named"
-            ),
-        ),
-        "pumping_acceleration": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=3,
-            runs="`pumping_acceleration(x, p)` at rest hanging and at 40 states of all angles",
-            hidden="",
-            against=(
-                "a property, not one law: a ≠ 0 at rest hanging, |a| ≤ g, and wherever "
-                "|Ê| ≥ 0.05 and |ω cos φ|/ω₀ ≥ 0.1 the energy moving towards E_up "
-                "(a Ê ω cos φ > 0, since dE/dt = −m l a ω cos φ); a reversed sign is named"
-            ),
-            uses=("rod_energy",),
-        ),
-        "swing_up_force": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=3,
-            runs="`swing_up_force(x, p, u_max)` at 30 states near the origin, u_max = 20 N",
-            hidden="",
-            against=(
-                "|u| ≤ u_max, and where the force is within the limit the cart's acceleration "
-                "it causes by (11) equals the grader's pumping law minus k_r r + k_v v for "
-                "constants k_r, k_v > 0 (a least-squares fit, to 10⁻⁶); no centering and "
-                "(M + m) a are named"
-            ),
-            uses=("pumping_acceleration",),
-        ),
-        "balancing_gain": Check(
-            visible=("A",),
-            hidden_presets=("B",),
-            unseen=3,
-            runs="`balancing_gain(p)`",
-            hidden="",
-            against=(
-                "`control.dlqr` on the upright model sampled with a zero-order hold at 0.01 s, "
-                "Q = diag(10, 1, 10, 1), R = 1, to a relative 10⁻⁴; the continuous LQR gain and "
-                "a gain for u = +K x are named"
-            ),
-        ),
-        "in_balancing_region": Check(
-            visible=(),
-            hidden_presets=(),
-            unseen=0,
-            runs=(
-                "`in_balancing_region(x, K, u_max)` with preset A's balancing gain and "
-                "u_max = 20 N, at 4 states at upright (two after whole turns) and 48 near it"
-            ),
-            hidden="the balancing gains of preset B and of 3 unseen parameter sets",
-            against=(
-                "every state at upright inside, and from every state it admits the balancing "
-                "gain, clipped at ±20 N at 100 Hz, catching the rod (φ wrapped first); an "
-                "unwrapped angle and a region too wide are named"
-            ),
-        ),
-        "swing_up_controller": Check(
-            visible=("A", "B"),
-            hidden_presets=(),
-            unseen=3,
-            runs=(
-                "`swing_up_controller(p, u_max)` with u_max = 20 N: the controller it returns, "
-                "run from hanging at rest for 20 s at 100 Hz, the force held and clipped"
-            ),
-            hidden="",
-            against=(
-                "the requirement — within 20 s the rod within 0.05 rad of upright and the cart "
-                "within 0.5 m, held for 2 s at every sample. In the grader your controller runs "
-                "in the confined child; the run is replayed from the forces it reports and the "
-                "controller is asked again at 40 samples drawn by the grader, so it must depend "
-                "on the state alone. A controller asking more than u_max is told so"
-            ),
-            uses=("balancing_gain", "in_balancing_region", "swing_up_force"),
-        ),
-    },
-}
-
-
 def _points(points: float) -> str:
     return f"{points:g} point" + ("" if points == 1 else "s")
 
@@ -580,7 +164,7 @@ def _recorded(assignment: str, grade_id: str, hidden: bool) -> tuple[set[str], i
 
 
 def verify(assignment: str) -> None:
-    """Check :data:`CHECKS` against the notebook, the registered checks and runs of them.
+    """Check the spec's ``PAGE`` against the notebook, the registered checks and runs of them.
 
     Raises
     ------
@@ -590,7 +174,9 @@ def verify(assignment: str) -> None:
     from pendlab_grader import reference
     from pendlab_grader.base import checks_for
 
-    described = CHECKS[assignment]
+    from pendlab_grader.specs import ByHand
+
+    described = page_of(assignment)
     cells = {meta["grade_id"]: meta for meta in graded_cells(assignment)}
     registered = checks_for(assignment)
     assert list(described) == list(cells), (
@@ -622,7 +208,7 @@ def public_record(assignment: str) -> dict:
     return json.loads(record.read_text(encoding="utf-8"))
 
 
-def _describe(assignment: str, grade_id: str, entry: Check, points: float) -> str:
+def _describe(assignment: str, grade_id: str, entry, points: float) -> str:
     record = public_record(assignment)
     (check,) = [check for check in record["checks"] if check["grade_id"] == grade_id]
     names = check["names"]
@@ -672,24 +258,56 @@ HIDDEN = (
 )
 
 
+def page_of(assignment: str) -> dict:
+    """What each graded cell of `assignment` runs, from its spec (where the grader is installed)."""
+    from pendlab_grader.assignments import spec
+
+    return spec(assignment).PAGE
+
+
+#: What the page says where the grader is not installed, in place of the hidden cases.
+WITHOUT_THE_GRADER = (
+    "The cases each check adds when it grades are listed on this page in the published book, "
+    "which is built where the course's grader is installed."
+)
+
+
+def _from_the_record(assignment: str, grade_id: str, points: float) -> str:
+    (check,) = [c for c in public_record(assignment)["checks"] if c["grade_id"] == grade_id]
+    return f"- **`{grade_id}`** ({_points(points)}, automatic). Its check: {check['description']}."
+
+
 def what_is_graded(assignment: str) -> Markdown:
     """The graded cells of an assignment: points, and what each check runs and compares with.
 
     Checks the description against the grading code first (:func:`verify`) where the grader is
     installed, as it is where the book is built; a reader's environment has the course package
-    alone, and the page is made from the data recorded for the self-checks.
+    alone, and the page is made from the data recorded for the self-checks, and says so.
     """
-    if importlib.util.find_spec("pendlab_grader") is not None:
-        verify(assignment)
     cells = {meta["grade_id"]: meta for meta in graded_cells(assignment)}
+    total = sum(cell.get("points") or 0 for cell in cells.values())
+    if importlib.util.find_spec("pendlab_grader") is None:
+        recorded = {check["grade_id"] for check in public_record(assignment)["checks"]}
+        lines = [
+            _from_the_record(assignment, grade_id, meta.get("points") or 0)
+            if grade_id in recorded
+            else f"- **`{grade_id}`** ({_points(meta.get('points') or 0)}, by hand)."
+            for grade_id, meta in cells.items()
+        ]
+        return Markdown(
+            f"{HIDDEN}\n\n{RULE}\n\n" + "\n".join(lines) + f"\n\n{WITHOUT_THE_GRADER} "
+            f"In all: **{_points(total)}**."
+        )
+    from pendlab_grader.specs import ByHand
+
+    verify(assignment)
     lines = []
-    for grade_id, entry in CHECKS[assignment].items():
+    for grade_id, entry in page_of(assignment).items():
         points = cells[grade_id].get("points") or 0
         if isinstance(entry, ByHand):
             lines.append(f"- **`{grade_id}`** ({_points(points)}, by hand). {entry.what}")
         else:
             lines.append(_describe(assignment, grade_id, entry, points))
-    total = sum(cell.get("points") or 0 for cell in cells.values())
     return Markdown(
         f"{HIDDEN}\n\n{RULE}\n\n" + "\n".join(lines) + f"\n\nIn all: **{_points(total)}**."
     )
@@ -699,7 +317,8 @@ def points_table() -> Markdown:
     """The graded cells and points of every assignment, from the released notebooks."""
     rows = []
     total = 0.0
-    for assignment in CHECKS:
+    released = sorted(path.name for path in (ROOT / "exercises").iterdir() if path.is_dir())
+    for assignment in released:
         cells = graded_cells(assignment)
         parts = []
         for meta in cells:

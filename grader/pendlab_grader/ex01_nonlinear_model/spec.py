@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..specs import Cell
+from ..specs import Cell, Check
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "01-nonlinear-model"
@@ -26,3 +26,28 @@ CELLS = {
 #: The graded functions that build a loop (or write a controller): pendlab's simulation is
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_open_loop"})
+
+#: What each graded cell runs and what it is judged by, as the exercise page says it, in
+#: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
+PAGE = {
+    "invpend": Check(
+        visible=("A", "B", "C"),
+        hidden_presets=(),
+        unseen=3,
+        runs="`invpend(x, u, p)` at 8 random states x and forces u for each parameter set",
+        hidden="",
+        against="the grader's right-hand side of equation (11), to a relative 10⁻⁶",
+    ),
+    "simulate_open_loop": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=1,
+        runs="`simulate_open_loop(p, x0, t)` for 4 s from φ0 = 0.1 rad, at rest",
+        hidden="a start near hanging (φ0 = π − 0.3 rad, preset B) and a moving one (preset C)",
+        against=(
+            "the grader's own run: the time the rod falls (within 0.02 s), the energy "
+            "where there is no friction, and the whole trajectory (to 10⁻³)"
+        ),
+        uses=("invpend",),
+    ),
+}

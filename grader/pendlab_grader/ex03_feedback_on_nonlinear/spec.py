@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pendlab.design import CONTROLLER_POLES
 
-from ..specs import Cell
+from ..specs import Cell, Check, caught_in_words
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "03-feedback-on-nonlinear"
@@ -35,3 +35,46 @@ CELLS = {
 #: The graded functions that build a loop (or write a controller): pendlab's simulation is
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_feedback"})
+
+#: What each graded cell runs and what it is judged by, as the exercise page says it, in
+#: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
+PAGE = {
+    "gains_on_nonlinear": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=2,
+        runs=(
+            "your `place_gain` for the poles {−1, −2, −3, −4} and your `lqr_gain` for "
+            "Q = I₄, R = 1, in the grader's nonlinear model under u = −Kx from φ0 = 0.1 and "
+            "0.2 rad"
+        ),
+        hidden="the start φ0 = −0.25 rad",
+        against=f"each run must be {caught_in_words()}; A − BK must be stable",
+    ),
+    "simulate_feedback": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=2,
+        runs=(
+            "`simulate_feedback(p, K, x0, t)` for 8 s from φ0 = 0.5 rad, with the grader's "
+            "gain for the poles {−1, −2, −3, −4}"
+        ),
+        hidden=(
+            "other starts, some moving, and the grader's LQR gain (Q = I₄, R = 1) on "
+            "preset B and on the unseen parameters"
+        ),
+        against="the grader's own run of the nonlinear loop (to 10⁻³)",
+    ),
+    "catching_gain": Check(
+        visible=("A", "C"),
+        hidden_presets=("B",),
+        unseen=2,
+        runs=(
+            "`catching_gain(p)` in the grader's nonlinear model from φ0 = 0.5, 0.9 and "
+            "−0.9 rad, at rest"
+        ),
+        hidden="",
+        against=f"A − BK must be stable and each run {caught_in_words()}",
+        uses=("place_gain", "lqr_gain"),
+    ),
+}

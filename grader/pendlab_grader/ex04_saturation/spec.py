@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pendlab.design import CONTROLLER_POLES
 
-from ..specs import Cell
+from ..specs import ByHand, Cell, Check, caught_in_words
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "04-saturation"
@@ -32,3 +32,41 @@ CELLS = {
 #: The graded functions that build a loop (or write a controller): pendlab's simulation is
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_saturated", "largest_angle"})
+
+#: What each graded cell runs and what it is judged by, as the exercise page says it, in
+#: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
+PAGE = {
+    "simulate_saturated": Check(
+        visible=("A",),
+        hidden_presets=("B",),
+        unseen=1,
+        runs=(
+            "`simulate_saturated(p, K, x0, u_max, t)` for 10 s from φ0 = 0.15 rad with the "
+            "grader's gain for the poles {−1, −2, −3, −4} and u_max = 2 N"
+        ),
+        hidden=(
+            "the LQR gain (Q = I₄, R = 1), the limits 1, 3 and 5 N, other starts, and "
+            "preset A once more"
+        ),
+        against=(
+            "U must stay within ±u_max and be sat(−Kx) of your own X, and X must follow the "
+            "grader's own run (to 10⁻³); a plant driven by the unsaturated −Kx is named"
+        ),
+    ),
+    "largest_angle": Check(
+        visible=("A",),
+        hidden_presets=("B",),
+        unseen=1,
+        runs="`largest_angle(p, K, u_max)` with the grader's LQR gain and u_max = 2 N",
+        hidden="the gain for the poles {−1, −2, −3, −4} at 5 N, and the LQR gain at 3 N",
+        against=(
+            "the grader's own bisection — the lower end of the final interval, shorter than "
+            f"0.001 rad, each start judged {caught_in_words()} — within 0.01 rad + 2 %"
+        ),
+        uses=("simulate_saturated",),
+    ),
+    "interpretation": ByHand(
+        "Your comparison of the two gains' largest angles on presets A and B, and of the "
+        "bound the unstable mode sets at 2 N, with the reason: read by the instructor."
+    ),
+}

@@ -6,7 +6,7 @@ import numpy as np
 
 from pendlab.design import OBSERVER_POLES
 
-from ..specs import Cell
+from ..specs import Cell, Check
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "06-output-feedback"
@@ -59,3 +59,55 @@ CELLS = {
 #: The graded functions that build a loop (or write a controller): pendlab's simulation is
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_output_feedback"})
+
+#: What each graded cell runs and what it is judged by, as the exercise page says it, in
+#: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
+PAGE = {
+    "output_feedback_gains": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=1,
+        runs=(
+            "`output_feedback_gains(p)`, then the grader's own noisy nonlinear loop "
+            "u = −K x̂ + w, y = C x + η with your K and L, for 8 s from φ0 = 0.1 rad, "
+            "x̂(0) = 0, noise drawn with σ_w = 0.1 N, σ_η = (0.001 m, 0.001 rad)"
+        ),
+        hidden="",
+        against=(
+            "A − BK and A − LC stable, every observer pole left of every controller pole; "
+            "over the last 3 s |r| < 0.1 m, |φ| < 0.02 rad and a small estimation error"
+        ),
+    ),
+    "simulate_output_feedback": Check(
+        visible=("A",),
+        hidden_presets=("B",),
+        unseen=1,
+        runs=(
+            "`simulate_output_feedback(p, K, L, x0, t, w, eta)` for 4 s in steps of 0.02 s "
+            "from φ0 = 0.1 rad, with the grader's placed gains (controller {−1, −2, −3, −4}, "
+            "observer {−5, −6, −7, −8}) and noise σ_w = 0.1 N, σ_η = (0.001 m, 0.001 rad)"
+        ),
+        hidden="other starts and noise levels (σ_w from 0.05 to 0.2 N, other σ_η)",
+        against=(
+            "the grader's own run on the very same noise sequences: X, X̂ and U, to a relative 10⁻³"
+        ),
+    ),
+    "kalman_gain": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=1,
+        runs=(
+            "`kalman_gain(p, QN, RN)` for the intensities of noise with σ_w = 0.1 N, "
+            "σ_η = (0.001 m, 0.001 rad), Δt = 0.02 s"
+        ),
+        hidden=(
+            "other noise levels; the unseen parameters are drawn only where linear theory "
+            "puts the Kalman gain clearly ahead of the placed observer"
+        ),
+        against=(
+            "the steady-state Kalman gain (`control.lqe`, to a relative 10⁻³); then, on the "
+            "same noise sequences, the placed loop's estimation error from 2 s on must be "
+            "smaller with your L than with the observer placed at {−5, −6, −7, −8}"
+        ),
+    ),
+}

@@ -6,7 +6,7 @@ import numpy as np
 
 from pendlab.design import CONTROLLER_POLES
 
-from ..specs import Cell
+from ..specs import ByHand, Cell, Check, caught_in_words
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "07-sampled-control"
@@ -55,3 +55,90 @@ CELLS = {
 #: The graded functions that build a loop (or write a controller): pendlab's simulation is
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_sampled", "largest_sample_period"})
+
+#: What each graded cell runs and what it is judged by, as the exercise page says it, in
+#: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
+PAGE = {
+    "discretize": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=2,
+        runs="`discretize(p, T)` for the sample period T = 0.1 s",
+        hidden="T = 0.05 and 0.3 s, and periods drawn between 0.05 and 0.4 s",
+        against=(
+            "Φ = e^{AT} and Γ = ∫₀ᵀ e^{Aσ} dσ B of the upright linearisation, to a relative "
+            "10⁻⁶; Euler's I + AT is named"
+        ),
+    ),
+    "discrete_place_gain": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=2,
+        runs="`discrete_place_gain(p, T, poles)` for T = 0.1 s and the poles {−1, −2, −3, −4}",
+        hidden="T = 0.2 and 0.05 s, drawn periods, and the poles {−1.5, −2.5, −3, −6}",
+        against=(
+            "the poles of Φ − ΓK_d must be e^{sT} of the requested poles s: K_d is compared "
+            "with the one gain that puts them there (to a relative 10⁻⁴), or its poles with "
+            "them (to 10⁻³); poles at 1 + sT and a gain placed for A − BK are named"
+        ),
+        uses=("discretize",),
+    ),
+    "discrete_lqr_gain": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=2,
+        runs="`discrete_lqr_gain(p, T, Q, R)` for T = 0.1 s, Q = I₄, R = 1",
+        hidden=(
+            "T = 0.2 and 0.05 s, drawn periods, and the weights Q = diag(10, 1, 100, 1), R = 0.1"
+        ),
+        against=(
+            "the gain of `control.dlqr` on the sampled model for Q_d = Q T, R_d = R T (the "
+            "same as for Q and R unscaled), to a relative 10⁻⁴; the continuous LQR gain is "
+            "named"
+        ),
+        uses=("discretize",),
+    ),
+    "simulate_sampled": Check(
+        visible=("A",),
+        hidden_presets=("B", "C"),
+        unseen=1,
+        runs=(
+            "`simulate_sampled(p, K, x0, T, n)` for 50 samples of 0.1 s from φ0 = 0.2 rad, "
+            "with the grader's gain placed for T at the images of {−1, −2, −3, −4}"
+        ),
+        hidden=(
+            "the continuous placed gain at T = 0.05 s, the discrete LQR gain at 0.25 s, other "
+            "starts, and a period drawn between 0.05 and 0.25 s — 5 s each"
+        ),
+        against=(
+            "the grader's own sampled-data loop on the nonlinear model: X at every sample to "
+            "10⁻³, and U[k] = −K X[:, k]; a force applied one sample late, or computed from "
+            "x(t) between the samples, is named"
+        ),
+    ),
+    "largest_sample_period": Check(
+        visible=("A",),
+        hidden_presets=("C",),
+        unseen=2,
+        runs=(
+            "`largest_sample_period(p, poles, design)` for the poles {−1, −2, −3, −4}, the "
+            "continuous design"
+        ),
+        hidden=(
+            "the discrete design on presets A and C and on an unseen set, and the poles "
+            "{−1.5, −2.5, −3, −6} emulated on another; the unseen sets have a rod that "
+            "falls no faster than e^{6t}"
+        ),
+        against=(
+            "the grader's own bisection — the lower end of the final interval, shorter than "
+            f"0.001 s, each period judged {caught_in_words()} from φ0 = 0.2 rad — within "
+            "0.005 s + 2 %"
+        ),
+        uses=("simulate_sampled", "discrete_place_gain"),
+    ),
+    "interpretation": ByHand(
+        "Your comparison of the longest sample periods of the emulated and the discrete "
+        "design on presets A and C, with the reasons each fails where it does: read by the "
+        "instructor."
+    ),
+}
