@@ -155,7 +155,7 @@ def test_converges_tells_a_stabilising_gain_from_a_falling_rod():
 def test_grading_imports_without_nbgrader():
     code = (
         "import sys; sys.modules['nbgrader'] = None\n"
-        "import importlib, pendlab_grader as g\n"
+        "import importlib, pendlab_grader.assignments as g\n"
         "for module in g.ASSIGNMENTS.values():\n"
         "    for part in ('spec', 'checks', 'answers', 'public'):\n"
         "        importlib.import_module(f'{module}.{part}')\n"

@@ -23,7 +23,14 @@ from collections.abc import Callable, Mapping, MutableMapping
 from dataclasses import dataclass
 from typing import Any
 
-from .assignments import ASSIGNMENTS, spec
+from . import assignments
+from .assignments import spec
+
+#: Assignment id → the module that registers its checks: each slice's ``checks``, in course
+#: order. A course of its own may add its assignments here before it registers their checks.
+ASSIGNMENTS: dict[str, str] = {
+    assignment: f"{package}.checks" for assignment, package in assignments.ASSIGNMENTS.items()
+}
 
 __all__ = [
     "ASSIGNMENTS",
@@ -164,7 +171,7 @@ def graded_check(
     The cell's points, names and description come from the assignment's spec
     (``spec.CELLS[grade_id]``); a course of its own (one not among the slices) gives them here.
     """
-    if assignment in ASSIGNMENTS:
+    if assignment in assignments.ASSIGNMENTS:
         cells = spec(assignment).CELLS
         if grade_id not in cells:
             raise ValueError(
@@ -213,9 +220,10 @@ def checks_for(assignment: str) -> dict[str, GradedCheck]:
         raise ValueError(
             f"unknown assignment {assignment!r}; expected one of {list(ASSIGNMENTS)}"
         ) from None
-    importlib.import_module(f"{module}.checks")
+    importlib.import_module(module)
     checks = dict(_REGISTRY.get(assignment, {}))
-    unchecked = [grade_id for grade_id in spec(assignment).CELLS if grade_id not in checks]
+    cells = spec(assignment).CELLS if assignment in assignments.ASSIGNMENTS else {}
+    unchecked = [grade_id for grade_id in cells if grade_id not in checks]
     if unchecked:
         raise RuntimeError(f"{assignment}: its spec's cells {unchecked} have no check registered")
     return checks

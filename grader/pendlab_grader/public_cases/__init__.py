@@ -30,7 +30,8 @@ from typing import Any
 from pendlab.selfcheck.records import CASES_DIR, encode, path_of
 
 from .. import reference, secret
-from ..base import ASSIGNMENTS, checks_for
+from ..assignments import ASSIGNMENTS
+from ..base import checks_for
 
 __all__ = [
     "CASES_FOLDER",
