@@ -21,6 +21,9 @@ c.ExecutePreprocessor.timeout = 120
 # Honest scores: `nbgrader autograde` runs no submission code in a Jupyter kernel. The answer
 # cells run in a confined child process and each test cell's score is the verdict of its check
 # from pendlab_grader, computed outside it (see grader/pendlab_grader/autograde.py and the README).
+# Nothing of a submission runs in the instructor's browser either: the autograded notebook keeps
+# only outputs and Markdown that show, and the feedback and the Formgrader (which reads this
+# file) render sanitised HTML (c.HTMLExporter.sanitize_html and the course's clean_html).
 from pendlab_grader.autograde import configure  # noqa: E402
 
 configure(c)

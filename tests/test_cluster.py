@@ -36,9 +36,9 @@ from nbgrader_helpers import ROOT, nbgrader
 from postgres_server import postgres_server
 
 from pendlab_grader import checks_for
-from pendlab_grader.autograde import SandboxedGrade
 from pendlab_grader.classgrading import Status, cluster, grade_class, security
 from pendlab_grader.classgrading.certificates import make_certificates
+from pendlab_grader.preprocessors import SandboxedGrade
 
 SQLITE = "sqlite:////srv/course/gradebook.db"
 POSTGRES = "postgresql+psycopg://grader@db.example.org/pendlab"

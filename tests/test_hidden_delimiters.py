@@ -7,7 +7,7 @@ from nbgrader.preprocessors import ClearHiddenTests
 from nbgrader_helpers import SOLUTIONS, notebook_path
 from traitlets.config.loader import PyFileConfigLoader
 
-from pendlab_grader.autograde import _normalise, _Source
+from pendlab_grader.preprocessors.source_notebook import _normalise, _Source
 
 ASSIGNMENT = "02-state-feedback"
 DEFAULT = ("### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS")

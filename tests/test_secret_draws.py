@@ -1,6 +1,6 @@
 """Grading no one can replay: the hidden cases come from the course secret, per student.
 
-The grader's pipeline (:class:`pendlab_grader.autograde.SandboxedGrade`) grades notebooks here
+The grader's pipeline (:class:`pendlab_grader.preprocessors.SandboxedGrade`) grades notebooks here
 in this process, as ``nbgrader autograde`` calls it: a notebook that replays the answers to the
 public draws gets nothing for any check that draws, two students get different cases, and a
 regrade gives the same scores. (That a correct notebook in students' habits gets full marks is
@@ -23,8 +23,8 @@ from nbgrader_helpers import SOLUTIONS
 from traitlets.config import Config
 
 from pendlab_grader import ASSIGNMENTS, checks_for, secret
-from pendlab_grader.autograde import SandboxedGrade
 from pendlab_grader.checks import rng_for
+from pendlab_grader.preprocessors import SandboxedGrade
 from pendlab_grader.sandbox import encode
 
 _MARKERS = re.compile(r"^[ \t]*### (BEGIN|END) SOLUTION[^\n]*\n?", re.M)

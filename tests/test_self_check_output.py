@@ -12,7 +12,7 @@ from traitlets.config import Config
 
 from pendlab.selfcheck import records
 from pendlab.selfcheck.runner import HIDDEN_NOTICE
-from pendlab_grader.autograde import SandboxedGrade
+from pendlab_grader.preprocessors import SandboxedGrade
 from pendlab_grader.sandbox import Sandbox, StudentError
 
 BROKEN_INVPEND = "def invpend(x, u, p):\n    forces = [u]\n    return forces[3]\n"

@@ -50,8 +50,8 @@ def autograde_pipeline(config) -> list:
 
 def is_sandboxed(preprocessor) -> bool:
     """Whether `preprocessor` (an entry of :func:`autograde_pipeline`) runs answer cells in the
-    sandbox: :class:`~pendlab_grader.autograde.SandboxedGrade` or a class made from it."""
-    from ..autograde import SandboxedGrade
+    sandbox: :class:`~pendlab_grader.preprocessors.SandboxedGrade` or a class made from it."""
+    from ..preprocessors import SandboxedGrade
 
     return isinstance(preprocessor, type) and issubclass(preprocessor, SandboxedGrade)
 
@@ -62,7 +62,7 @@ def require_sandboxed(course: Path, config) -> None:
     Raises
     ------
     RuntimeError
-        If `config` does not install :class:`~pendlab_grader.autograde.SandboxedGrade`.
+        If `config` does not install :class:`~pendlab_grader.preprocessors.SandboxedGrade`.
     """
     if not any(is_sandboxed(pp) for pp in autograde_pipeline(config)):
         raise RuntimeError(

@@ -33,7 +33,7 @@ from nbgrader.converters.base import NbGraderException
 from nbgrader.coursedir import CourseDirectory
 from sqlalchemy.exc import OperationalError, SQLAlchemyError
 
-from ..autograde import SPARES
+from ..preprocessors import SPARES
 from ..sandbox import SandboxUnavailable
 from .course import autograde_pipeline, is_sandboxed, load_config
 from .outcome import Outcome, Status
