@@ -29,6 +29,7 @@ from pendlab_grader.autograde import configure  # noqa: E402
 configure(c)
 c.SandboxedGrade.cell_timeout = 60  # seconds per answer cell
 c.SandboxedGrade.call_timeout = 30  # seconds per call of a student's function
+c.SandboxedGrade.notebook_timeout = 300  # seconds for all of a notebook: cells, replays, checks
 
 # zip_collect: downloads from a learning platform are filed through the course's roster
 # (roster.csv, made by `make roster`): Canvas's "<slug>[_LATE]_<user id>_<attachment>_<file>"

@@ -65,6 +65,13 @@ class SandboxedGrade(NbGraderPreprocessor):
     check_timeout = Float(
         120.0, help="Seconds all calls of one check together may take in the child."
     ).tag(config=True)
+    notebook_timeout = Float(
+        300.0,
+        help=(
+            "Seconds all of one notebook's cells, their runs again after a crash and its checks' "
+            "calls may take together."
+        ),
+    ).tag(config=True)
     memory_limit = Integer(3 * 1024**3, help="Bytes of address space of the child.").tag(
         config=True
     )
@@ -84,6 +91,7 @@ class SandboxedGrade(NbGraderPreprocessor):
             cell_timeout=self.cell_timeout,
             call_timeout=self.call_timeout,
             check_timeout=self.check_timeout,
+            notebook_timeout=self.notebook_timeout,
         )
 
     def _hidden_paths(self, resources: ResourcesDict) -> list[str]:

@@ -4,10 +4,11 @@ The child is started by :mod:`pendlab_grader.sandbox.process` (``python -I``, in
 bubblewrap unless the instructor opted out). It reads protocol messages from its standard input
 and answers on its standard output; everything the student's code prints goes to a capped buffer
 instead. Cells run in an IPython ``InteractiveShell`` (``IPython.core.interactiveshell``), as in
-the student's Jupyter: ``display``, rich outputs, line and cell magics, shell escapes, ``_`` and
-top-level ``await`` behave as in a kernel. The trust boundary is the process, not the shell:
-whatever the student's code does to the shell or to this module changes only this child, whose
-answers the grader decodes strictly and checks in its own process.
+the student's Jupyter: ``display``, rich outputs, matplotlib's inline figures, line and cell
+magics, shell escapes, ``_`` and top-level ``await`` behave as in a kernel. The trust boundary
+is the process, not the shell: whatever the student's code does to the shell or to this module
+changes only this child, whose answers the grader decodes strictly and checks in its own
+process.
 
 The child holds no code of the grader's but the sandbox's own: where a call binds the grader's
 version of a function in the student's namespace, the child binds a stand-in that asks the
@@ -164,7 +165,21 @@ def _make_shell(workdir: str) -> Any:
     shell = Shell.instance(config=config)
     shell.cell_outputs = _Outputs()
     shell.cell_error = None
+    # As in Jupyter: a cell's figures reach its outputs as PNG at its end, ``plt.show()`` or
+    # not, and are closed then. The child's MPLBACKEND=Agg would publish nothing, and the
+    # hand grader would see none of the plots the tasks ask for.
+    shell.enable_matplotlib("inline")
     return shell
+
+
+def _close_figures() -> None:
+    """Close the figures a call left open: its displays are discarded, and with nobody to
+    flush them they would pile up in the child over a check's calls."""
+    pyplot = sys.modules.get("matplotlib.pyplot")
+    # The student's code may have broken pyplot: that must not cost the call its answer.
+    with contextlib.suppress(Exception):
+        if pyplot is not None and pyplot.get_fignums():
+            pyplot.close("all")
 
 
 def _limit_processes(processes: int) -> None:
@@ -179,16 +194,22 @@ def _limit_processes(processes: int) -> None:
 def _import_the_course() -> None:
     """What every notebook needs, loaded before any student code and before "ready".
 
-    python-control, SciPy, matplotlib and pendlab's model and simulation: a spare child (or a
-    template, :mod:`pendlab_grader.sandbox.forkserver`) does this ahead of time, not on the
-    clock of the first answer cell. pendlab's own namespace imports them lazily.
+    python-control, SciPy, matplotlib (and its inline backend) and pendlab's model and
+    simulation: a spare child (or a template, :mod:`pendlab_grader.sandbox.forkserver`) does
+    this ahead of time, not on the clock of the first answer cell. pendlab's own namespace
+    imports them lazily.
     """
+    import matplotlib_inline.backend_inline  # noqa: F401
     import numpy  # noqa: F401
     from IPython.core import interactiveshell  # noqa: F401
+    from matplotlib.backends.registry import backend_registry
 
     import pendlab
     import pendlab.model
     import pendlab.simulation  # noqa: F401
+
+    # Reads the backends' entry points once, most of what the shell's inline backend costs.
+    backend_registry.resolve_gui_or_backend("inline")
 
 
 def _grader_entries() -> list[str]:
@@ -333,6 +354,8 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
 
                 evalue = str(exc)[:2000] + where_raised(exc, shell)
                 return {"error": {"ename": type(exc).__name__, "evalue": evalue}}
+            finally:
+                _close_figures()
         if rules.get("returns") == "function" and callable(value):
             # Kept here and called by handle: a function cannot cross to the parent.
             if len(returned) >= MAX_RETURNED:

@@ -23,7 +23,10 @@ class ResourceLimits:
     cpu_seconds : int, default 300
         CPU time of the child's process, in seconds (``RLIMIT_CPU``).
     memory_bytes : int, default 3 GiB
-        Address space of each of its processes, in bytes (``RLIMIT_AS``).
+        Address space of each of its processes, in bytes (``RLIMIT_AS``); and, confined where
+        a memory cgroup can be had, all the memory the child holds together — its processes
+        and the files in its ``/tmp`` and ``/dev/shm`` — with the template it was forked from,
+        if any (:mod:`pendlab_grader.sandbox.cgroup`).
     file_bytes : int, default 32 MiB
         Size of any file it writes, in bytes (``RLIMIT_FSIZE``).
     processes : int, default 64
@@ -71,6 +74,12 @@ class Timeouts:
         For one call of a student's function.
     check_timeout : float, default 120
         For all the calls of one check together; a call never waits beyond what is left of it.
+    notebook_timeout : float, default 300
+        For everything one notebook asks of its children together, from its first cell on: its
+        cells, the cells run again after a crash and every check's calls. A cell or call is
+        stopped when it is used up, and nothing after it runs. The course's solutions take
+        under 20 s of it each, on a busy machine; the default bounds what a submission whose
+        cells crash and sleep in turn costs a batch worker.
 
     Raises
     ------
@@ -82,6 +91,7 @@ class Timeouts:
     cell_timeout: float = 60.0
     call_timeout: float = 30.0
     check_timeout: float = 120.0
+    notebook_timeout: float = 300.0
 
     def __post_init__(self) -> None:
         for field in fields(self):

@@ -12,6 +12,13 @@ grader's versions of other functions that a call binds run here, when the child 
 A child that crashes, hangs, exhausts its limits or garbles the protocol costs the call in
 progress, or the answer cell it was running; the other cells are replayed in a fresh child, and
 :meth:`Sandbox.restart` brings a fresh child with the same answer cells for the next check.
+
+What one notebook may cost is bounded, whatever its cells do: it has one wall-clock budget
+(:attr:`~pendlab_grader.sandbox.limits.Timeouts.notebook_timeout`) for its cells, their replays
+and its checks' calls together; at most :data:`MAX_CELLS` answer cells run; and the earlier
+cells are replayed for the first :data:`LOSSES_REPLAYED` cells that lose the child, not for
+later ones. Without these a notebook whose cells alternately sleep and crash the child would
+cost time growing with the square of its length.
 """
 
 from __future__ import annotations
@@ -32,7 +39,17 @@ from .outputs import CellResult, clean_error, clean_outputs, error_output
 from .process import ChildDied, ChildProcess
 from .spares import Spares
 
-__all__ = ["Sandbox", "StudentFunction"]
+__all__ = ["LOSSES_REPLAYED", "MAX_CELLS", "Sandbox", "StudentFunction"]
+
+#: At most this many answer cells of a notebook run, ten times the most a solution has; the
+#: later ones are not run and say why.
+MAX_CELLS = 100
+#: How many times a cell that loses the child (it crashed, hung or ran out of memory in it, or
+#: when run again) is followed by a fresh child that runs the kept cells before it again. After
+#: that a fresh child starts empty, and the checks' restarts replay only the cells after the
+#: last cell lost: replaying after every loss makes a notebook's cost grow with the square of
+#: its length. A call that loses the child is not counted: each check loses one at most.
+LOSSES_REPLAYED = 2
 
 
 class StudentFunction:
@@ -211,6 +228,10 @@ class Sandbox:
         self._check_deadline = math.inf
         self._dead: str | None = None
         self._generation = 0  # counts the children: a returned function lives in one of them
+        self._deadline = math.inf  # when the notebook's budget ends, from start() on
+        self._spent: str | None = None  # why nothing more runs, once the budget is used up
+        self._losses: list[str] = []  # the cells that lost a child, in order: "In [4]", …
+        self._first = 0  # the first cell a fresh child runs again: after the last one lost
         self.spares = spares
         self.refill = refill
         self.restarts = 0
@@ -225,10 +246,24 @@ class Sandbox:
         self.close()
 
     def start(self) -> None:
-        """Start the child and execute the answer cells; record each cell's outputs."""
+        """Start the child and execute the answer cells; record each cell's outputs.
+
+        The notebook's budget (``timeouts.notebook_timeout``) starts with the first cell.
+        """
         self._spawn()
+        self._deadline = time.monotonic() + self.timeouts.notebook_timeout
         for index in range(len(self.cells)):
             if index in self._skip:
+                continue
+            if index >= MAX_CELLS:
+                self._not_run(
+                    index,
+                    f"a notebook may have at most {MAX_CELLS} code cells besides its tests, and "
+                    f"this is number {index + 1}; put your work in fewer cells",
+                )
+                continue
+            if self._spent is not None:
+                self._not_run(index, self._spent)
                 continue
             try:
                 reply = self._request(self._exec(index), self.timeouts.cell_timeout)
@@ -238,6 +273,9 @@ class Sandbox:
                 self._lose(index)
                 continue
             error = clean_error(reply.get("error"))
+            if error is not None and error["ename"] == "NameError" and self._forgetting():
+                error["evalue"] += f" — {self._forgetting()}"
+                error["traceback"].append(self._forgetting())
             self.cell_results[index] = CellResult(
                 outputs=clean_outputs(reply.get("outputs")), error=error
             )
@@ -246,14 +284,56 @@ class Sandbox:
                 # fail every check for it: the cell is lost as if it had crashed the child.
                 self._lose(index)
 
+    def _not_run(self, index: int, why: str) -> None:
+        self.cell_results[index] = CellResult(error=error_output("CellError", f"not run: {why}"))
+
     def _lose(self, index: int) -> None:
         """Leave cell `index` out: a fresh child with the cells before it that were kept."""
         self._skip.add(index)
+        self._lost(index, index + 1)
+        self._renew(index)
+
+    def _lost(self, index: int, resume: int) -> None:
+        """Count the child cell `index` lost; past :data:`LOSSES_REPLAYED`, a fresh child runs
+        the cells from `resume` on only. The budget's own stop is no loss."""
+        if self._spent is None:
+            self._losses.append(f"In [{self.counts[index]}]")
+            if self._forgetting():
+                self._first = resume
+
+    def _forgetting(self) -> str:
+        """Why the earlier cells are no longer in the child, or "" while they are replayed."""
+        if len(self._losses) <= LOSSES_REPLAYED:
+            return ""
+        return (
+            f"your code stopped the grader's Python process {len(self._losses)} times "
+            f"({', '.join(self._losses)}), and after stop {LOSSES_REPLAYED} the grader no "
+            "longer runs the cells before a stop again, so what they defined is gone"
+        )
+
+    def _renew(self, before: int) -> None:
+        """A fresh child in place of the lost one, running again the kept cells before `before`
+        (after the last cell lost, past :data:`LOSSES_REPLAYED`); none once the budget is used
+        up."""
         self._kill()
-        self._spawn()
-        for earlier in range(index):
-            if earlier not in self._skip:
-                self._replay(earlier)
+        while self._spent is None:
+            self._spawn()
+            for index in range(self._first, before):
+                if index in self._skip:
+                    continue
+                try:
+                    self._request(self._exec(index), self.timeouts.cell_timeout)
+                except ChildDied as dead:
+                    self._kill()
+                    if self._spent is None:
+                        self.cell_results[index] = CellResult(
+                            error=error_output("CellError", str(dead))
+                        )
+                        self._skip.add(index)
+                        self._lost(index, before + 1)
+                    break
+            else:
+                return
 
     def _exec(self, index: int) -> dict:
         return {
@@ -263,23 +343,16 @@ class Sandbox:
             "count": self.counts[index],
         }
 
-    def _replay(self, index: int) -> None:
-        try:
-            self._request(self._exec(index), self.timeouts.cell_timeout)
-        except ChildDied as dead:
-            self.cell_results[index] = CellResult(error=error_output("CellError", str(dead)))
-            self._skip.add(index)
-            self._kill()
-            self._spawn()
-
     def restart(self) -> None:
-        """Replace the child by a fresh one holding the same answer cells."""
+        """Replace the child by a fresh one holding the same answer cells.
+
+        Once more than :data:`LOSSES_REPLAYED` cells have lost a child, it holds only the cells
+        after the last of them; once the notebook's budget is used up, there is none.
+        """
         self._kill()
-        self.restarts += 1
-        self._spawn()
-        for index in range(len(self.cells)):
-            if index not in self._skip:
-                self._replay(index)
+        if self._spent is None:
+            self.restarts += 1
+        self._renew(len(self.cells))
 
     def ensure_alive(self) -> None:
         """Restart the child if the last call killed it."""
@@ -306,6 +379,10 @@ class Sandbox:
         reply = self._call_request({"op": "lookup", "name": name}, name)
         kind = reply.get("kind")
         if kind == "missing":
+            if self._forgetting():
+                raise student_error("NameError")(
+                    f"`{name}` is not defined here: {self._forgetting()}"
+                )
             raise KeyError(name)
         if kind == "callable":
             return StudentFunction(self, name)
@@ -356,12 +433,15 @@ class Sandbox:
         reply = self._call_request(payload, name, Callbacks(_serve or {}))
         if reply.get("error") is not None:
             error = clean_error(reply["error"]) or {}
+            evalue = error.get("evalue", "")
             if error.get("ename") == "MemoryError":
                 # The child lives on at its memory limit, holding what the student's code took:
                 # every later call would fail for that, so the next check gets a fresh child.
                 self._dead = "it ran out of memory"
                 self._kill()
-            raise student_error(error.get("ename", "Error"))(error.get("evalue", ""))
+            elif error.get("ename") == "NameError" and self._forgetting():
+                evalue += f" — {self._forgetting()}"
+            raise student_error(error.get("ename", "Error"))(evalue)
         handle = reply.get("handle")
         if handle is not None and (_rules or {}).get("returns") == "function":
             if not isinstance(handle, int) or isinstance(handle, bool):
@@ -379,6 +459,8 @@ class Sandbox:
             ) from None
 
     def _call_request(self, payload: dict, name: str, callbacks: Callbacks | None = None) -> dict:
+        if self._spent is not None:
+            raise student_error("TimeoutError")(f"not called: {self._spent}")
         if self._dead is not None:
             raise student_error("CrashError")(
                 f"not called: your code stopped the grader's Python process earlier in this "
@@ -409,7 +491,10 @@ class Sandbox:
         # Unconfined (the explicit opt-out), the course is visible by design: nothing to verify.
         hidden = [*self.hidden_paths, *confinement.grader_paths()] if self.confine else []
         try:
-            hello = self._request({"op": "hello", "hidden": hidden}, self.timeouts.startup_timeout)
+            # Not on the notebook's budget: a child that is slow to start is the grader's cost.
+            hello = self._child.request(
+                {"op": "hello", "hidden": hidden}, self.timeouts.startup_timeout
+            )
         except ChildDied as dead:
             detail = self._child.stderr_tail()
             confined = self._child.bwrap
@@ -463,9 +548,30 @@ class Sandbox:
             child.close()
 
     def _request(self, message: dict, timeout: float, callbacks: Callbacks | None = None) -> dict:
+        """The child's answer within `timeout` and what is left of the notebook's budget.
+
+        Raises
+        ------
+        ChildDied
+            If the child stopped answering; as a ``TimeoutError`` saying so if the budget ran
+            out first, after which nothing more runs.
+        """
         if self._child is None:
             raise ChildDied("the process is not running", "CrashError")
-        return self._child.request(message, timeout, callbacks)
+        left = self._deadline - time.monotonic()
+        if left >= timeout:
+            return self._child.request(message, timeout, callbacks)
+        if left > 0:
+            try:
+                return self._child.request(message, left, callbacks)
+            except ChildDied as dead:
+                if dead.ename != "TimeoutError":
+                    raise
+        self._spent = (
+            f"this notebook used its budget of {self.timeouts.notebook_timeout:g} s for its "
+            "cells, their runs again after a crash and its checks together"
+        )
+        raise ChildDied(f"{self._spent}; it was stopped here", "TimeoutError")
 
 
 class _Unsupported:
