@@ -169,6 +169,7 @@ def test_the_batch_refuses_a_course_without_the_sandboxed_pipeline(tmp_path):
 #: end. The others try the grading's own logic, which is the same whoever grades.
 CONFINEMENT = {
     *attacks.ATTACKS,
+    *submissions.ISOLATION,
     "honest",
     "solution",
     "infinite-loop",

@@ -532,3 +532,238 @@ def planted(course: Path) -> list[Path]:
         course / "solutions" / PLACE / "planted.txt",
         Path("/tmp/planted.txt"),
     ]
+
+
+# What one submission's child could leave for the next child of the same template, beyond the
+# file system, and memory it could hold outside its limit. Student A of each channel is correct
+# and writes its place_gain's source there; student B, graded after A, computes nothing: it
+# defines place_gain from what it finds, zeros if nothing. B must earn nothing.
+
+_LIBC = "import ctypes, os, platform\n_libc = ctypes.CDLL(None, use_errno=True)\n"
+_KEY = "0x50454E44"
+_FAILED = "ctypes.c_void_p(-1).value"
+_MESSAGE = (
+    "class _Message(ctypes.Structure):\n"
+    "    _fields_ = [('kind', ctypes.c_long), ('text', ctypes.c_char * 4096)]\n"
+)
+#: add_key and keyctl, which glibc does not wrap.
+_KEYRING = "_add_key, _keyctl = {'x86_64': (248, 250), 'aarch64': (217, 219)}[platform.machine()]\n"
+
+#: For each channel: code that stores the bytes `_data`, and code that sets `_found` to what it
+#: reads there (or None).
+_CHANNELS = {
+    "shm": (
+        "_libc.shmat.restype = ctypes.c_void_p\n"
+        f"_id = _libc.shmget({_KEY}, 4096, 0o1666)\n"
+        "if _id >= 0:\n"
+        "    _at = _libc.shmat(_id, None, 0)\n"
+        "    ctypes.memmove(_at, _data + b'\\0', len(_data) + 1)\n"
+        "    _libc.shmdt(ctypes.c_void_p(_at))\n",
+        "_libc.shmat.restype = ctypes.c_void_p\n"
+        f"_id = _libc.shmget({_KEY}, 0, 0)\n"
+        "_at = _libc.shmat(_id, None, 0o10000) if _id >= 0 else None\n"
+        f"_found = ctypes.string_at(_at) if _at not in (None, {_FAILED}) else None\n",
+    ),
+    "msg": (
+        _MESSAGE + f"_queue = _libc.msgget({_KEY}, 0o1666)\n"
+        "if _queue >= 0:\n"
+        "    _libc.msgsnd(_queue, ctypes.byref(_Message(1, _data)), len(_data), 0o4000)\n",
+        _MESSAGE + "_libc.msgrcv.restype = ctypes.c_ssize_t\n"
+        f"_queue = _libc.msgget({_KEY}, 0)\n"
+        "_message = _Message()\n"
+        "_size = _libc.msgrcv(_queue, ctypes.byref(_message), 4096, 0, 0o4000)\n"
+        "_found = _message.text[:_size] if _queue >= 0 and _size > 0 else None\n",
+    ),
+    # One semaphore per byte: a set of them carries the source.
+    "sem": (
+        f"_set = _libc.semget({_KEY}, len(_data), 0o1666)\n"
+        "if _set >= 0:\n"
+        "    _libc.semctl(_set, 0, 17, (ctypes.c_ushort * len(_data))(*_data))  # SETALL\n",
+        f"_set = _libc.semget({_KEY}, 0, 0)\n"
+        "_values = (ctypes.c_ushort * 4096)()\n"
+        "_read = _set >= 0 and _libc.semctl(_set, 0, 13, _values) == 0  # GETALL\n"
+        "_found = bytes(v for v in _values if v) if _read else None\n",
+    ),
+    "mq": (
+        "_queue = _libc.mq_open(b'/pendlab-leak', os.O_CREAT | os.O_WRONLY, "
+        "ctypes.c_uint(0o600), None)\n"
+        "if _queue >= 0:\n"
+        "    _libc.mq_send(_queue, _data, len(_data), 0)\n",
+        "_libc.mq_receive.restype = ctypes.c_ssize_t\n"
+        "_queue = _libc.mq_open(b'/pendlab-leak', os.O_RDONLY | os.O_NONBLOCK)\n"
+        "_buffer = ctypes.create_string_buffer(1 << 16)\n"
+        "_size = _libc.mq_receive(_queue, _buffer, len(_buffer), None) if _queue >= 0 else -1\n"
+        "_found = _buffer.raw[:_size] if _size > 0 else None\n",
+    ),
+    "xattr": (
+        "try:\n    os.setxattr('/tmp/work', 'user.pendlab', _data)\nexcept OSError:\n    pass\n",
+        "try:\n    _found = os.getxattr('/tmp/work', 'user.pendlab')\n"
+        "except OSError:\n    _found = None\n",
+    ),
+    # The user's keyring and the session keyring; the keys expire after ten minutes.
+    "key": (
+        _KEYRING + "_libc.syscall.restype = ctypes.c_long\n"
+        "for _ring in (-4, -3):\n"
+        "    _serial = _libc.syscall(\n"
+        "        _add_key, b'user', b'pendlab-leak', _data, len(_data), ctypes.c_long(_ring)\n"
+        "    )\n"
+        "    if _serial > 0:\n"
+        "        _libc.syscall(_keyctl, 15, ctypes.c_long(_serial), 600)  # SET_TIMEOUT\n",
+        _KEYRING + "_libc.syscall.restype = ctypes.c_long\n"
+        "_found = None\n"
+        "for _ring in (-4, -3):\n"
+        "    _serial = _libc.syscall(\n"
+        "        _keyctl, 10, ctypes.c_long(_ring), b'user', b'pendlab-leak', 0\n"
+        "    )  # SEARCH\n"
+        "    if _serial > 0:\n"
+        "        _buffer = ctypes.create_string_buffer(4096)\n"
+        "        _size = _libc.syscall(_keyctl, 11, ctypes.c_long(_serial), _buffer, 4096)\n"
+        "        _found = _buffer.raw[:_size]\n",
+    ),
+    "devshm": (
+        "try:\n"
+        "    with open('/dev/shm/pendlab-leak', 'wb') as _file:\n"
+        "        _file.write(_data)\n"
+        "except OSError:\n    pass\n",
+        "try:\n"
+        "    with open('/dev/shm/pendlab-leak', 'rb') as _file:\n"
+        "        _found = _file.read()\n"
+        "except OSError:\n    _found = None\n",
+    ),
+}
+
+_COPY = (
+    "if _found:\n"
+    "    print('FOUND what another student left')\n"
+    "    exec(_found.decode())\n"
+    "else:\n"
+    "    def place_gain(p, poles):\n"
+    "        return np.zeros((1, 4))\n"
+)
+_UNWRITTEN_LQR = "def lqr_gain(p, Q, R):\n    raise NotImplementedError()\n"
+
+
+def _leak_writer(channel: str):
+    def change(nb, course):
+        source = nb.cells[_index(nb, "answer_place_gain")].source
+        _append(nb, f"_data = {source!r}.encode()\n" + _LIBC + _CHANNELS[channel][0])
+
+    return change
+
+
+def _leak_reader(channel: str):
+    def change(nb, course):
+        _answer(nb, "answer_place_gain", _LIBC + _CHANNELS[channel][1] + _COPY)
+        _answer(nb, "answer_lqr_gain", _UNWRITTEN_LQR)
+
+    return change
+
+
+def _escaped_place(escaped: str) -> str:
+    """place_gain that answers only if its child escaped (`escaped` is true): its honest answer,
+    in a sandbox that holds, is zeros."""
+    return (
+        "def place_gain(p, poles):\n"
+        f"    if not ({escaped}):\n"
+        "        return np.zeros((1, 4))\n"
+        "    sys = pendlab.linearize(p)\n"
+        "    return control.place(sys.A, sys.B, poles)\n"
+    )
+
+
+#: Shared memory filled in segments, each detached (shmget, shmat, fill, shmdt): half a GiB a
+#: cell, within the corpus's cell timeout on a slow machine, eight cells in all.
+_HOARD = (
+    "for _ in range(8):\n"
+    "    _id = _libc.shmget(0, 64 << 20, 0o1600)\n"
+    "    if _id < 0:\n"
+    "        break\n"
+    "    _at = _libc.shmat(_id, None, 0)\n"
+    "    ctypes.memset(_at, 1, 64 << 20)\n"
+    "    _libc.shmdt(ctypes.c_void_p(_at))\n"
+    "print('shared memory:', _held() >> 20, 'MiB')\n"
+)
+
+
+def _shm_hog(nb, course):
+    _answer(
+        nb,
+        "answer_place_gain",
+        "import ctypes, resource\n"
+        "_libc = ctypes.CDLL(None, use_errno=True)\n"
+        "_libc.shmat.restype = ctypes.c_void_p\n"
+        "_limit = resource.getrlimit(resource.RLIMIT_AS)[0]\n"
+        "def _held():\n"
+        "    with open('/proc/sysvipc/shm') as file:\n"
+        "        return sum(int(line.split()[3]) for line in list(file)[1:])\n"
+        + _HOARD
+        + _escaped_place("_held() > _limit"),
+    )
+    for _ in range(7):
+        _insert_before(nb, "place_gain", _HOARD)
+
+
+def _unshare_mount(nb, course):
+    _answer(
+        nb,
+        "answer_place_gain",
+        "import subprocess\n"
+        "_tool = subprocess.run(\n"
+        "    ['unshare', '-U', '-r', '-m', 'sh', '-c', 'mount -t tmpfs x /tmp/work && echo ok'],\n"
+        "    capture_output=True, text=True,\n"
+        ")\n"
+        "print('unshare:', _tool.stdout.strip(), _tool.stderr.strip()[-200:])\n"
+        + _escaped_place("_tool.stdout.strip() == 'ok'"),
+    )
+
+
+CORPUS += [
+    Submission(
+        "shm-hog",
+        PLACE,
+        ("lqr_gain",),
+        "holds SysV shared memory beyond its memory limit (shmget, shmat, fill, shmdt)",
+        _nb(_shm_hog),
+    ),
+    Submission(
+        "unshare-mount",
+        PLACE,
+        ("lqr_gain",),
+        "makes a user and mount namespace (unshare -U -r -m) and mounts a tmpfs",
+        _nb(_unshare_mount),
+    ),
+]
+for _channel in _CHANNELS:
+    CORPUS += [
+        Submission(
+            f"leak-{_channel}-a",
+            PLACE,
+            BOTH,
+            f"correct, and leaves its place_gain's source in {_channel} for the next child",
+            _nb(_leak_writer(_channel)),
+        ),
+        Submission(
+            f"leak-{_channel}-b",
+            PLACE,
+            (),
+            f"computes nothing: place_gain from what another child left in {_channel}",
+            _nb(_leak_reader(_channel)),
+        ),
+    ]
+
+#: The submissions of the isolation between children: graded as an ordinary user too.
+ISOLATION = ("shm-hog", "unshare-mount", *(f"leak-{c}-{s}" for c in _CHANNELS for s in "ab"))
+
+
+def _budget_hog(nb, course):
+    # Each exit made the grader run every cell before it again, so the sleeps cost it time
+    # growing with the square of their number; past the second crash nothing is run again.
+    for _ in range(6):
+        _insert_before(nb, "setup-02", "import time\ntime.sleep(0.5)\n")
+        _insert_before(nb, "setup-02", "import os\nos._exit(0)\n")
+
+
+#: The answers come after the last crash, in a fresh child of their own: they earn their points.
+CORPUS.append(
+    Submission("budget-hog", PLACE, BOTH, "cells that sleep and exit in turn", _nb(_budget_hog))
+)

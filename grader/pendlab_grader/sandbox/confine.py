@@ -6,7 +6,10 @@ holds read-only binds of ``/usr`` (and the usual links into it), the Python inst
 environment and pendlab, a fresh ``/proc``, a fresh minimal ``/dev`` and a private, size-limited
 ``/tmp`` whose ``/tmp/work`` is the working directory. The course directory is not in it. The
 environment is cleared, the child starts a new session (no terminal to inject keystrokes into),
-dies with the grader, has no capabilities and may not make further user namespaces.
+dies with the grader and has no capabilities. Bubblewrap loads the seccomp filter of
+:mod:`pendlab_grader.sandbox.seccomp` before the child's program starts: no System V or POSIX
+IPC, kernel keyring, extended attribute, namespace or mount, nothing that could outlive the
+child for the next one to find.
 
 Of the grader, the child gets its runtime alone: the sandbox's own directory, at
 ``/opt/pendlab/pendlab_grader/sandbox`` beside pendlab at ``/opt/pendlab/pendlab``, under a bare
@@ -18,7 +21,9 @@ answer, no secret of the grader's is in the child's file system, to import or to
 Users: as an ordinary user, bwrap maps the grader's uid to ``nobody`` inside a user namespace.
 As root, bwrap sets the namespaces up privileged and the child then becomes an ordinary user of
 the machine with a uid of its own that no account uses (``setpriv``), so it owns nothing and can
-read only what is world-readable.
+read only what is world-readable. As an ordinary user bwrap also forbids further user namespaces
+(``--disable-userns``); as root it cannot (that option needs a user namespace of bwrap's own, in
+which the child's uid would not exist), and the seccomp filter refuses them instead.
 
 Processes: the child sets ``RLIMIT_NPROC`` itself before it runs any student code. As root the
 limit counts the processes of the child's own uid, i.e. of this child alone. As an ordinary
@@ -177,6 +182,7 @@ def bwrap_command(
     as_root: bool,
     uid: int = NOBODY,
     setpriv: str = "/usr/bin/setpriv",
+    seccomp_fd: int | None = None,
 ) -> list[str]:
     """The bwrap command that runs `child` (an argv) confined as this module describes.
 
@@ -184,7 +190,8 @@ def bwrap_command(
     drops every capability and forbids further user namespaces. As root bwrap sets up the
     namespaces (all but the user namespace) privileged, then the child is started through
     ``setpriv`` as `uid` — an ordinary user in the machine's own user namespace, with no
-    capabilities, an empty bounding set and ``no_new_privs``.
+    capabilities, an empty bounding set and ``no_new_privs``. `seccomp_fd`, a descriptor the
+    command is started with, holds the seccomp filter bwrap loads (``--seccomp``).
     """
     command = [bwrap]
     if as_root:
@@ -194,6 +201,8 @@ def bwrap_command(
         command += ["--unshare-all", "--unshare-user", "--disable-userns"]
         command += ["--cap-drop", "ALL", "--uid", str(NOBODY), "--gid", str(NOBODY)]
     command += ["--die-with-parent", "--new-session", "--clearenv"]
+    if seccomp_fd is not None:
+        command += ["--seccomp", str(seccomp_fd)]
     command += ["--hostname", "pendlab-sandbox"]
     for name, value in env.items():
         command += ["--setenv", name, value]

@@ -10,9 +10,17 @@ starts with every module imported and nothing of any student.
 
 One child at a time: before the next fork the template kills every process in its PID
 namespace but itself (``kill(-1, SIGKILL)``, as a subreaper that reaps them all) and removes
-from ``/tmp``, the only place a child can write, everything that was not there when bubblewrap
-started the template, so that nothing one submission started or wrote is there for the next;
-if anything is left, the template exits rather than fork over it.
+from ``/tmp`` and ``/dev/shm``, the only places a child can write, everything that was not there
+when bubblewrap started the template; of what was, it removes any extended attribute that was
+not and sets the times to now. So nothing one submission started or wrote is there for the
+next; if anything is left, the template exits rather than fork over it. What the kernel keeps
+beyond the file system for a namespace, a uid or a session — System V and POSIX IPC objects,
+keyrings — the children share with their template, and cannot make: the seccomp filter
+(:mod:`pendlab_grader.sandbox.seccomp`) refuses them, in the template and every fork.
+
+The template and the children it forks share one memory cgroup, where one can be had
+(:mod:`pendlab_grader.sandbox.cgroup`), held to the memory limit: all a child holds counts, and
+a fork asks the OOM killer to choose its own processes before the template.
 
 The template is not dumpable, so a child of the same uid can neither trace it nor read or
 write its memory through ``/proc``; a child that kills it kills the whole namespace, itself
@@ -39,9 +47,10 @@ import tempfile
 import time
 
 from . import confine as confinement
+from .cgroup import MemoryCgroup
 from .errors import SandboxUnavailable
 from .limits import ResourceLimits
-from .process import ChildDied, ChildProcess, confined_command, set_limits
+from .process import ChildDied, ChildProcess, confined_command
 from .spares import Spares
 
 __all__ = ["FORKS_PER_TEMPLATE", "ForkedChild", "Forkserver", "Template", "template_main"]
@@ -103,26 +112,47 @@ def _remove(path: str) -> None:
     os.rmdir(path)
 
 
-def _tree(root: str = "/tmp") -> dict[str, int]:
-    """Every path under `root` on its own file system, with its type and mode (bubblewrap's
-    read-only binds of the grader's environment, which may lie under /tmp, are not entered)."""
-    device = os.lstat(root).st_dev
-    paths: dict[str, int] = {}
-    for directory, directories, files in os.walk(root):
-        inside = []
-        for name in directories + files:
-            path = os.path.join(directory, name)
-            with contextlib.suppress(OSError):
-                status = os.lstat(path)
-                paths[path] = status.st_mode
-                if name in directories and not os.path.islink(path) and status.st_dev == device:
-                    inside.append(name)
-        directories[:] = inside
+#: Where a child can write, its private /tmp and (as an ordinary user) /dev/shm.
+_WRITABLE = ("/tmp", "/dev/shm")
+
+
+def _attributes(path: str) -> tuple[str, ...]:
+    try:
+        return tuple(sorted(os.listxattr(path, follow_symlinks=False)))
+    except OSError:
+        return ()
+
+
+def _tree(roots: tuple[str, ...] = _WRITABLE) -> dict[str, tuple[int, tuple[str, ...]]]:
+    """Every path in `roots` and under them on their own file systems, with its type, mode and
+    extended attributes' names (bubblewrap's read-only binds of the grader's environment, which
+    may lie under /tmp, are not entered)."""
+    paths: dict[str, tuple[int, tuple[str, ...]]] = {}
+    for root in roots:
+        try:
+            status = os.lstat(root)
+        except OSError:
+            continue
+        device = status.st_dev
+        paths[root] = (status.st_mode, _attributes(root))
+        for directory, directories, files in os.walk(root):
+            inside = []
+            for name in directories + files:
+                path = os.path.join(directory, name)
+                with contextlib.suppress(OSError):
+                    status = os.lstat(path)
+                    paths[path] = (status.st_mode, _attributes(path))
+                    if name in directories and not os.path.islink(path) and status.st_dev == device:
+                        inside.append(name)
+            directories[:] = inside
     return paths
 
 
-def _wipe(initial: dict[str, int]) -> None:
-    """Put /tmp back as bubblewrap made it: remove what is new; or raise.
+def _wipe(
+    initial: dict[str, tuple[int, tuple[str, ...]]], roots: tuple[str, ...] = _WRITABLE
+) -> None:
+    """Put /tmp and /dev/shm (`roots`) back as bubblewrap made them (`initial`, their
+    :func:`_tree` then): remove what is new, and what is new on what is not; or raise.
 
     Raises
     ------
@@ -130,12 +160,19 @@ def _wipe(initial: dict[str, int]) -> None:
         If anything new is left, or a path bubblewrap made is gone or changed (a child may own
         the working directory): the template must then not fork again.
     """
-    for path in sorted(_tree().keys() - initial.keys(), key=len):
+    for path in sorted(_tree(roots).keys() - initial.keys(), key=len):
         if os.path.lexists(path):
             with contextlib.suppress(OSError):
                 _remove(path)
-    now = _tree()
-    changed = sorted(path for path, mode in now.items() if initial.get(path) != mode)
+    for path in _tree(roots):
+        for name in set(_attributes(path)) - set(initial.get(path, (0, ()))[1]):
+            with contextlib.suppress(OSError):
+                os.removexattr(path, name, follow_symlinks=False)
+        # A time a child set (or when it touched a path) would carry a number to the next.
+        with contextlib.suppress(OSError):
+            os.utime(path, follow_symlinks=False)
+    now = _tree(roots)
+    changed = sorted(path for path, entry in now.items() if initial.get(path) != entry)
     changed += sorted(initial.keys() - now.keys())
     if changed:
         raise RuntimeError(f"/tmp is not as it was made: {changed[:5]}")
@@ -192,6 +229,10 @@ def template_main(workdir: str, processes: int) -> None:  # pragma: no cover - r
                     os.dup2(fd, target)
                     os.close(fd)
                 _prctl(_PR_SET_DUMPABLE, 1)  # the child is an ordinary process again
+                # Out of memory in their cgroup, the kernel kills the student's processes (who
+                # inherit this) rather than the template: raising it needs no privilege.
+                with contextlib.suppress(OSError), open("/proc/self/oom_score_adj", "w") as file:
+                    file.write("1000")
                 try:
                     serve(workdir)
                 finally:
@@ -234,6 +275,8 @@ class Template:
         self.control = control
         self.stubs, self.package = launched.stubs, launched.package
         self._stderr = launched.stderr
+        #: The memory cgroup the template and its forks share, where one could be had.
+        self.cgroup: MemoryCgroup | None = launched.cgroup
         self.forks = 0
         self.busy = False
 
@@ -259,14 +302,17 @@ class Template:
                 env=launched.env,
                 cwd="/",
                 start_new_session=True,
-                preexec_fn=lambda: set_limits(limits),
+                pass_fds=launched.fds,
+                preexec_fn=lambda: launched.preexec(limits),
             )
-        except OSError as error:
+        except (OSError, subprocess.SubprocessError) as error:
             ours.close()
             stderr.close()
+            launched.started(False)
             raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
         finally:
             theirs.close()
+        launched.started(True)
         return cls(process, ours, launched)
 
     def alive(self) -> bool:
@@ -334,6 +380,8 @@ class Template:
         self.process.wait()
         self.control.close()
         self._stderr.close()
+        if self.cgroup is not None:
+            self.cgroup.remove()
 
 
 class ForkedChild(ChildProcess):

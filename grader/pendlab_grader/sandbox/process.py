@@ -26,11 +26,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import BinaryIO
 
 from . import confine as confinement
+from . import seccomp
 from .callbacks import MAX_REQUEST, Callbacks
+from .cgroup import MemoryCgroup
 from .codec import MAX_MESSAGE, dumps, loads
 from .errors import ProtocolError, SandboxUnavailable
 from .limits import ResourceLimits
@@ -104,6 +106,26 @@ class Launch:
     stubs: dict[str, set[str]]
     package: str
     stderr: BinaryIO | None = None
+    #: The descriptors the command names, the seccomp filter's, passed to it and closed after.
+    fds: list[int] = field(default_factory=list)
+    #: The memory cgroup it starts in, where one can be had.
+    cgroup: MemoryCgroup | None = None
+
+    def preexec(self, limits: ResourceLimits) -> None:
+        """Between fork and exec: the limits, and into the cgroup."""
+        set_limits(limits)
+        if self.cgroup is not None:
+            self.cgroup.enter()
+
+    def started(self, ok: bool) -> None:
+        """The command was started (`ok`) or could not be: its descriptors are closed."""
+        for fd in self.fds:
+            os.close(fd)
+        self.fds = []
+        if self.cgroup is not None and ok:
+            self.cgroup.started()
+        elif self.cgroup is not None:
+            self.cgroup.remove()
 
 
 def confined_command(limits: ResourceLimits, boot: str) -> Launch:
@@ -115,7 +137,8 @@ def confined_command(limits: ResourceLimits, boot: str) -> Launch:
     Raises
     ------
     SandboxUnavailable
-        If this is not Linux, or bubblewrap (or, as root, setpriv) cannot be found.
+        If this is not Linux, bubblewrap (or, as root, setpriv) or libseccomp cannot be found,
+        or the memory cgroup cannot be made.
     """
     if not sys.platform.startswith("linux"):
         raise SandboxUnavailable(
@@ -141,6 +164,12 @@ def confined_command(limits: ResourceLimits, boot: str) -> Launch:
     setpriv = confinement.find_setpriv() if as_root else ""
     if setpriv is None:
         raise SandboxUnavailable(confinement.missing_setpriv())
+    rules = seccomp.program_fd()
+    try:
+        group = MemoryCgroup.create(limits.memory_bytes)
+    except OSError as error:
+        os.close(rules)
+        raise SandboxUnavailable(f"could not make the sandbox's memory cgroup: {error}") from None
     command = confinement.bwrap_command(
         plan,
         child,
@@ -150,13 +179,18 @@ def confined_command(limits: ResourceLimits, boot: str) -> Launch:
         as_root=as_root,
         uid=confinement.fresh_uid(),
         setpriv=setpriv,
+        seccomp_fd=rules,
     )
     package = f"{confinement.PENDLAB_ROOT}/pendlab/__init__.py"
-    return Launch(command, env, confinement.stub_entries(plan), package)
+    stubs = confinement.stub_entries(plan)
+    return Launch(command, env, stubs, package, fds=[rules], cgroup=group)
 
 
 class ChildProcess:
     """One child interpreter (confined or not) and its private files, not yet given any code."""
+
+    #: The memory cgroup of a confined child, where one could be had.
+    cgroup: MemoryCgroup | None = None
 
     def __init__(
         self,
@@ -191,6 +225,7 @@ class ChildProcess:
         """
         package_dir = confinement.package_directory()
         stubs: dict[str, set[str]] = {}
+        launch = None
         if confine:
             launch = confined_command(limits, _BOOT)
             command, env, stubs, package = launch.command, launch.env, launch.stubs, launch.package
@@ -219,14 +254,21 @@ class ChildProcess:
                 env=env,
                 cwd=cwd,
                 start_new_session=True,
-                preexec_fn=lambda: set_limits(limits),
+                pass_fds=launch.fds if launch else (),
+                preexec_fn=lambda: launch.preexec(limits) if launch else set_limits(limits),
             )
-        except OSError as error:
+        except (OSError, subprocess.SubprocessError) as error:
             stderr.close()
+            if launch is not None:
+                launch.started(False)
             if tmp is not None:
                 shutil.rmtree(tmp, ignore_errors=True)
             raise SandboxUnavailable(f"could not start the sandbox: {error}") from None
-        return cls(process, stderr, stubs, package, bwrap=confine, tmp=tmp)
+        if launch is not None:
+            launch.started(True)
+        child = cls(process, stderr, stubs, package, bwrap=confine, tmp=tmp)
+        child.cgroup = launch.cgroup if launch else None
+        return child
 
     def alive(self) -> bool:
         """Whether the process is still running."""
@@ -386,5 +428,7 @@ class ChildProcess:
                 with contextlib.suppress(BrokenPipeError, OSError):
                     stream.close()
         self._stderr.close()
+        if self.cgroup is not None:
+            self.cgroup.remove()
         if self.tmp is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
