@@ -335,13 +335,13 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
     with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         ns = box.namespace()
         rules = {"bind": {}, "withhold": "not here"}
-        controller = ns.call_bound("make", [2.0, 20.0], **rules, returns_function=True)
+        controller = ns.call("make", [2.0, 20.0], **rules, returns_function=True)
         assert callable(controller)
         assert "returned by" in repr(controller)
         assert controller(np.array([0.0, 0.0, 0.5, 0.0])) == -1.0
         assert ns["count"]() == 1
         # the rules of the call that returned it hold for its calls: the simulation is withheld
-        simulating = ns.call_bound("simulating", [1.0, 20.0], **rules, returns_function=True)
+        simulating = ns.call("simulating", [1.0, 20.0], **rules, returns_function=True)
         with pytest.raises(StudentError, match="not here"):
             simulating(np.zeros(4))
         # run as a digital controller in the child: only its forces come back
@@ -352,7 +352,7 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         # a controller made of the grader's pieces asks the grader for them at every call,
         # in its run as in the calls of it that come later
         pieces = {"piece_gain": piece_gain, "piece_angle": piece_angle}
-        built = ns.call_bound(
+        built = ns.call(
             "made_of_pieces",
             [PRESETS["A"], 20.0],
             bind=pieces,
@@ -367,7 +367,7 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         assert asked == ["gain"] + ["angle"] * 21
         # without returns_function a returned function is not plain data
         with pytest.raises(StudentError, match="numbers or numpy arrays"):
-            ns.call_bound("make", [2.0, 20.0], **rules)
+            ns.call("make", [2.0, 20.0], **rules)
         with pytest.raises(TypeError, match="returned"):
             ns["make"].forces_asked(PRESETS["A"], [0.0] * 4, 0.01, 5, 20.0)
         box.restart()
@@ -424,21 +424,21 @@ def test_a_bound_function_runs_in_the_grader_and_only_during_the_call_that_binds
     bind = {"helper": helper}
     with Sandbox([CALLING_BACK], limits=LIMITS, timeouts=FAST) as box:
         ns = box.namespace()
-        assert ns.call_bound("double_of_helper", [3.0], bind=bind, withhold=None) == 8.0
+        assert ns.call("double_of_helper", [3.0], bind=bind, withhold=None) == 8.0
         assert ran == [(os.getpid(), [3.0], {})], "it ran here, in the grader's process"
-        kind, name, bound = ns.call_bound("what_helper_is", [0], bind=bind, withhold=None)
+        kind, name, bound = ns.call("what_helper_is", [0], bind=bind, withhold=None)
         assert (kind, name, bound) == ("function", "helper", True)
-        message = ns.call_bound("helper_raises", ["bad"], bind=bind, withhold=None)
+        message = ns.call("helper_raises", ["bad"], bind=bind, withhold=None)
         assert message == "ValueError: the grader's helper refuses that"
         with pytest.raises(StudentError, match="does not send"):
-            ns.call_bound("double_of_helper", ["opaque"], bind=bind, withhold=None)
+            ns.call("double_of_helper", ["opaque"], bind=bind, withhold=None)
         # After the call the student's own helper is back, and a stand-in kept from a call
         # reaches the grader's version no more.
         assert ns["double_of_helper"](1) == "the student's own helper" * 2
-        assert ns.call_bound("keep_helper", [0], bind=bind, withhold=None) == 0
+        assert ns.call("keep_helper", [0], bind=bind, withhold=None) == 0
         with pytest.raises(StudentError, match="not bound here"):
             ns["kept_helper"](1.0)
-        assert ns.call_bound("many_helpers", [2000], bind=bind, withhold=None) == 2000
+        assert ns.call("many_helpers", [2000], bind=bind, withhold=None) == 2000
         assert len(ran) == 2003
 
 
@@ -450,11 +450,11 @@ def test_a_child_that_breaks_the_rules_of_its_requests_loses_the_call():
             box.ensure_alive()
             ns = box.namespace()
             with pytest.raises(StudentError) as raised:
-                ns.call_bound(name, [arg], bind=bind, withhold=None)
+                ns.call(name, [arg], bind=bind, withhold=None)
             assert type(raised.value).__name__ == "ProtocolError", (name, raised.value)
         assert box.restarts == 1
         box.ensure_alive()
-        assert box.namespace().call_bound("many_helpers", [3], bind=bind, withhold=None) == 3
+        assert box.namespace().call("many_helpers", [3], bind=bind, withhold=None) == 3
 
 
 @pytest.mark.slow
@@ -466,7 +466,7 @@ def test_the_grader_serving_requests_does_not_extend_a_call():
     with Sandbox([CALLING_BACK], limits=LIMITS, timeouts=FAST) as box:
         started = time.monotonic()
         with pytest.raises(StudentError) as raised:
-            box.namespace().call_bound(
+            box.namespace().call(
                 "many_helpers", [1000], bind={"helper": slow_helper}, withhold=None
             )
         assert type(raised.value).__name__ == "TimeoutError"
@@ -517,7 +517,7 @@ def test_a_student_asking_the_grader_for_an_endless_run_loses_only_the_call():
     with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
         started = time.monotonic()
         with pytest.raises(StudentError) as raised:
-            box.namespace().call_bound("forever", [PRESETS["A"]], bind=bind, withhold=None)
+            box.namespace().call("forever", [PRESETS["A"]], bind=bind, withhold=None)
         assert type(raised.value).__name__ == "TimeoutError"
         assert time.monotonic() - started < FAST.call_timeout + 1.0
         box.ensure_alive()

@@ -1,10 +1,10 @@
 """What the grader's own versions of the graded functions share, in every assignment's slice.
 
 Each slice's ``answers`` module defines the grader's version of its graded functions with
-:func:`answer`: a version works only while a check binds it in a namespace of the grader's own
-process (:func:`pendlab_grader.reference.bound`), and a run served for a call of the student's
-ends at that call's deadline (:class:`OutOfTime`). The loops here stop as the course's loops
-stop (:data:`STOPS`).
+:func:`answer`: called as it is, a version refuses; the grader runs the undecorated function
+(``__wrapped__``) for a check's call (:func:`pendlab_grader.reference.served`), and a run served
+for a call of the student's ends at that call's deadline (:class:`OutOfTime`). The loops here
+stop as the course's loops stop (:data:`STOPS`).
 """
 
 from __future__ import annotations
@@ -35,10 +35,6 @@ __all__ = [
     "upright",
 ]
 
-#: The graded functions whose grader's versions a check has bound, in this context.
-_active: contextvars.ContextVar[frozenset[str]] = contextvars.ContextVar(
-    "pendlab_bound_references", default=frozenset()
-)
 #: The ``time.monotonic()`` by which the call that asked for a run must end
 #: (:func:`pendlab_grader.reference.served`).
 _deadline: contextvars.ContextVar[float] = contextvars.ContextVar(
@@ -47,26 +43,23 @@ _deadline: contextvars.ContextVar[float] = contextvars.ContextVar(
 
 
 class ReferenceUnavailable(RuntimeError):
-    """The grader's version of a function was called outside the check that binds it."""
+    """The grader's version of a function was called as it is, not run for a check's call."""
 
 
 def answer(name: str) -> Callable[[Callable], Callable]:
     """Mark the decorated function as the grader's version of the graded function `name`.
 
-    Called outside a check that binds it (:func:`pendlab_grader.reference.bound`), it refuses
-    with :class:`ReferenceUnavailable`; the grader itself calls the undecorated function,
-    ``__wrapped__``.
+    Called, it refuses with :class:`ReferenceUnavailable`, so that it cannot stand in for an
+    answer: the grader itself calls the undecorated function, ``__wrapped__``.
     """
 
     def wrap(function: Callable) -> Callable:
         @functools.wraps(function)
         def guarded(*args: Any, **kwargs: Any) -> Any:
-            if name not in _active.get():
-                raise ReferenceUnavailable(
-                    f"this is the grader's version of `{name}`, used only while another of "
-                    "your functions is graded — write your own"
-                )
-            return function(*args, **kwargs)
+            raise ReferenceUnavailable(
+                f"this is the grader's version of `{name}`, used only while another of "
+                "your functions is graded — write your own"
+            )
 
         return guarded
 

@@ -16,10 +16,9 @@ on object identity or on anything else in the student's namespace.
 
 from __future__ import annotations
 
-import functools
 import importlib
 import os
-from collections.abc import Callable, Mapping, MutableMapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -62,19 +61,20 @@ class Answers:
     def call(self, name: str, *args: Any, returns_function: bool = False) -> Any:
         """Call the student's function `name` as the check of that one function must.
 
-        The grader's versions of the assignment's other graded functions are bound in the
-        student's namespace for the call (a mistake in one costs only its own points), and
-        where `name` builds a loop pendlab's simulation functions are withheld
-        (:mod:`pendlab_grader.reference`). In the sandboxed grader the confined child binds
-        stand-ins, and the grader's versions run here when the student's code calls them
-        (:func:`pendlab_grader.reference.served`): they never enter the child. Called on a
-        plain namespace, both happen here.
+        The grader's versions of the assignment's other graded functions stand in for the
+        student's for the call (a mistake in one costs only its own points), and where `name`
+        builds a loop pendlab's simulation functions are withheld
+        (:mod:`pendlab_grader.reference`). The namespace's runner keeps these rules
+        (:mod:`pendlab_grader.runners`): the sandbox's, whose child binds stand-ins that ask this
+        process to run the grader's versions, so that they never enter it; or, on a plain
+        namespace, a :class:`~pendlab_grader.runners.LocalRunner`.
 
         With `returns_function`, a function that `name` returns (exercise 8's controller) is
         returned so that each of its calls runs under the same rules; in the sandboxed grader it
         stays in the child and is called there.
         """
         from . import reference  # the references import the model; base stays light
+        from .runners import LocalRunner, Runner
 
         function = self[name]
         if not callable(function):
@@ -82,26 +82,14 @@ class Answers:
                 f"`{name}` should be a function; your notebook defines it as a "
                 f"{type(function).__name__}"
             )
-        others = reference.others(self.assignment, name)
-        message = reference.loop_message(self.assignment, name)
-        remote = getattr(self._namespace, "call_bound", None)
-        if remote is not None:
-            served = reference.served(self.assignment, others)
-            if returns_function:
-                return remote(name, args, bind=served, withhold=message, returns_function=True)
-            return remote(name, args, bind=served, withhold=message)
-        from pendlab.simulation import withheld
-
-        bindable = self._namespace if isinstance(self._namespace, MutableMapping) else {}
-
-        def under_the_rules(function: Callable[..., Any], *args: Any) -> Any:
-            with reference.bound(bindable, self.assignment, others), withheld(message):
-                return function(*args)
-
-        value = under_the_rules(function, *args)
-        if returns_function and callable(value):
-            return functools.partial(under_the_rules, value)
-        return value
+        runner = self._namespace if isinstance(self._namespace, Runner) else None
+        return (runner or LocalRunner(self._namespace)).call(
+            name,
+            args,
+            bind=reference.served(self.assignment, reference.others(self.assignment, name)),
+            withhold=reference.loop_message(self.assignment, name),
+            returns_function=returns_function,
+        )
 
     def __getitem__(self, name: str) -> Any:
         if name not in self._names:

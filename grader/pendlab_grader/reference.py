@@ -10,22 +10,21 @@ each assignment's slice (``pendlab_grader.ex0N_*.answers``, made with
 In the sandboxed grader these versions never enter the child that runs the student's code: the
 child binds stand-ins, and the grader runs its version in its own process when one is called
 (:func:`served`, :mod:`pendlab_grader.sandbox.callbacks`), each run ending at the deadline of
-the call that asked for it. On a namespace of the grader's own process (:func:`bound`) they are
-bound themselves, and work only while bound for a check: called directly, they refuse
-(:class:`~pendlab_grader.answering.ReferenceUnavailable`). And while a check calls a function
-that builds a loop, pendlab's simulation functions are withheld
+the call that asked for it; on a namespace of the grader's own process a
+:class:`~pendlab_grader.runners.LocalRunner` binds stand-ins that run them in the same way.
+Called as they are, they refuse (:class:`~pendlab_grader.answering.ReferenceUnavailable`). And
+while a check calls a function that builds a loop, pendlab's simulation functions are withheld
 (:func:`pendlab.simulation.withheld`): the exercise asks for the loop to be built with
 python-control or ``solve_ivp``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import functools
-from collections.abc import Callable, Iterator, MutableMapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from .answering import OutOfTime, ReferenceUnavailable, _active, _deadline
+from .answering import OutOfTime, ReferenceUnavailable, _deadline
 from .assignments import ASSIGNMENTS, module_of, spec
 
 __all__ = [
@@ -34,7 +33,6 @@ __all__ = [
     "REFERENCES",
     "OutOfTime",
     "ReferenceUnavailable",
-    "bound",
     "loop_message",
     "others",
     "served",
@@ -112,13 +110,12 @@ def _one_blas_thread() -> None:
 
 
 def served(assignment: str, names: Sequence[str]) -> dict[str, Callable[[list, dict, float], Any]]:
-    """The grader's versions of `names` as the sandbox runs them for a call's stand-ins.
+    """The grader's versions of `names` as a runner binds them for a call's stand-ins.
 
-    Each is ``run(args, kwargs, deadline)``: the version called in this process — past its
-    guard, which keeps it from student code in a namespace of this process, not from the grader
-    — ending its run, with :class:`OutOfTime`, at `deadline`, the ``time.monotonic()`` by which
-    the call that asked for it must end. The first call holds this process's BLAS to one thread
-    (:func:`_one_blas_thread`).
+    Each is ``run(args, kwargs, deadline)``: the undecorated version called in this process
+    (its decorated self refuses to be called), ending its run, with :class:`OutOfTime`, at
+    `deadline`, the ``time.monotonic()`` by which the call that asked for it must end. The first
+    call holds this process's BLAS to one thread (:func:`_one_blas_thread`).
     """
     references = REFERENCES.get(assignment, {})
     _one_blas_thread()
@@ -143,29 +140,3 @@ def served(assignment: str, names: Sequence[str]) -> dict[str, Callable[[list, d
 def others(assignment: str, name: str) -> tuple[str, ...]:
     """The graded functions of `assignment` other than `name`: bound while `name` is checked."""
     return tuple(other for other in REFERENCES.get(assignment, {}) if other != name)
-
-
-@contextlib.contextmanager
-def bound(
-    namespace: MutableMapping[str, Any], assignment: str, names: Sequence[str]
-) -> Iterator[None]:
-    """Bind the grader's versions of `names` in `namespace` for the duration of the block.
-
-    The namespace's own entries are put back afterwards (or removed, if it had none).
-    """
-    references = REFERENCES.get(assignment, {})
-    names = [name for name in names if name in references]
-    missing = object()
-    saved = {name: namespace.get(name, missing) for name in names}
-    token = _active.set(_active.get() | frozenset(names))
-    try:
-        for name in names:
-            namespace[name] = references[name]
-        yield
-    finally:
-        _active.reset(token)
-        for name, value in saved.items():
-            if value is missing:
-                namespace.pop(name, None)
-            else:
-                namespace[name] = value

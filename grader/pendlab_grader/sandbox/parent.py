@@ -112,8 +112,12 @@ class StudentFunction:
         return f"<function returned by student function {self.__name__}>"
 
 
-class _Namespace(Mapping[str, Any]):
-    """The submission's globals as seen by a check: stand-ins for functions, copies of data."""
+class SandboxNamespace(Mapping[str, Any]):
+    """The submission's globals as seen by a check: stand-ins for functions, copies of data.
+
+    It is the sandbox's :class:`~pendlab_grader.runners.Runner`: :meth:`call` runs a function in
+    the child under a check's rules.
+    """
 
     def __init__(self, sandbox: Sandbox):
         self._sandbox = sandbox
@@ -130,7 +134,7 @@ class _Namespace(Mapping[str, Any]):
     def __len__(self) -> int:
         return len(self._cache)
 
-    def call_bound(
+    def call(
         self,
         name: str,
         args: Sequence[Any],
@@ -372,7 +376,7 @@ class Sandbox:
         ``timeouts.check_timeout`` seconds of the child's time.
         """
         self._check_deadline = time.monotonic() + self.timeouts.check_timeout
-        return _Namespace(self)
+        return SandboxNamespace(self)
 
     def lookup(self, name: str) -> Any:
         """A stand-in for a function, a copy of plain data, or :class:`KeyError` if undefined."""
@@ -404,7 +408,7 @@ class Sandbox:
     ) -> Any:
         """Call the submission's function ``name`` in the child; return its decoded result.
 
-        ``_rules`` (from the namespace's ``call_bound``) names the functions the child binds
+        ``_rules`` (from the namespace's ``call``) names the functions the child binds
         stand-ins for, the message that withholds pendlab's simulation for the call, and
         whether a function it returns is kept in the child; ``_serve`` holds what runs here
         when a stand-in is called. ``_handle`` (the child's handle and which child) calls such
