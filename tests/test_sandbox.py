@@ -16,6 +16,7 @@ import pytest
 
 from pendlab import PRESETS, Params
 from pendlab_grader import sandbox
+from pendlab_grader.reference import CHILD_HOOKS
 from pendlab_grader.sandbox import (
     ProtocolError,
     ResourceLimits,
@@ -332,7 +333,7 @@ def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
         asked.append("angle")
         return float(args[0][2])
 
-    with Sandbox(cells, limits=LIMITS, timeouts=FAST) as box:
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST, hooks=CHILD_HOOKS) as box:
         ns = box.namespace()
         rules = {"bind": {}, "withhold": "not here"}
         controller = ns.call("make", [2.0, 20.0], **rules, returns_function=True)

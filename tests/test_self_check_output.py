@@ -13,6 +13,7 @@ from traitlets.config import Config
 from pendlab.selfcheck import records
 from pendlab.selfcheck.runner import HIDDEN_NOTICE
 from pendlab_grader.preprocessors import SandboxedGrade
+from pendlab_grader.reference import CHILD_HOOKS
 from pendlab_grader.sandbox import Sandbox, StudentError
 
 BROKEN_INVPEND = "def invpend(x, u, p):\n    forces = [u]\n    return forces[3]\n"
@@ -54,7 +55,7 @@ def test_the_child_runs_each_cell_under_its_notebook_label(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     cells = ["x = 1", "def broken(v):\n    return v / 0\n"]
     with (
-        Sandbox(cells, counts=[2, 5]) as box,
+        Sandbox(cells, counts=[2, 5], hooks=CHILD_HOOKS) as box,
         pytest.raises(StudentError, match=r"\(In \[5\], line 2: return v / 0\)"),
     ):
         box.namespace()["broken"](1.0)

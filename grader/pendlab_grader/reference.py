@@ -26,8 +26,10 @@ from typing import Any
 
 from .answering import OutOfTime, ReferenceUnavailable, _deadline
 from .assignments import ASSIGNMENTS, module_of, spec
+from .sandbox.hooks import ChildHooks
 
 __all__ = [
+    "CHILD_HOOKS",
     "LOOP_FUNCTIONS",
     "OWN_DESIGN",
     "REFERENCES",
@@ -50,6 +52,15 @@ LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
     for assignment in ASSIGNMENTS
     if spec(assignment).LOOP_FUNCTIONS
 }
+
+#: What the sandbox's child runs around a check's calls: pendlab's simulation withheld with the
+#: call's message, a returned controller run as the digital loop of exercise 8, and where in the
+#: student's cells an error was raised.
+CHILD_HOOKS = ChildHooks(
+    withhold="pendlab.simulation:withheld",
+    loop="pendlab.simulation.held:forces_asked",
+    where="pendlab.selfcheck.frames:where_raised",
+)
 
 #: What the withheld functions say where an exercise asks for more than a loop.
 OWN_DESIGN: dict[str, str] = {

@@ -139,6 +139,8 @@ class SandboxedGrade(NbGraderPreprocessor):
             id(cell): n
             for n, cell in enumerate((c for c in nb.cells if c.cell_type == "code"), start=1)
         }
+        from .. import reference  # the course's answers and rules, only when grading
+
         box = Sandbox(
             [cell.source for cell in answers],
             counts=[labels[id(cell)] for cell in answers],
@@ -147,6 +149,7 @@ class SandboxedGrade(NbGraderPreprocessor):
             confine=self.confine,
             hidden_paths=self._hidden_paths(resources),
             spares=SPARES,
+            hooks=reference.CHILD_HOOKS,
         )
         coursedir = CourseDirectory(config=self.config)
         # Read (or made) before any student code runs; it stays in this process.

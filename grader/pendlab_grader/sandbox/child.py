@@ -21,6 +21,7 @@ This module runs no student code when imported; :func:`main` is the child's whol
 from __future__ import annotations
 
 import contextlib
+import importlib
 import os
 import sys
 from typing import Any
@@ -212,6 +213,13 @@ def _import_the_course() -> None:
     backend_registry.resolve_gui_or_backend("inline")
 
 
+def _hook(target: str) -> Any:
+    """What a hook of the parent's names, ``"module:attribute"``
+    (:class:`~pendlab_grader.sandbox.hooks.ChildHooks`)."""
+    module, _, attribute = str(target).partition(":")
+    return getattr(importlib.import_module(module), attribute)
+
+
 def _grader_entries() -> list[str]:
     """What the package this module belongs to holds, in every directory it is found in: a
     confined child's holds nothing but the sandbox (:mod:`pendlab_grader.sandbox.confine`)."""
@@ -319,8 +327,6 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
             return {"kind": "unsupported", "type": type(value).__name__}
 
     def call(request: dict) -> dict:
-        from pendlab.simulation import withheld
-
         handle = request.get("handle")
         if handle is None:
             function = namespace.get(request.get("name"))
@@ -330,7 +336,6 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
         kwargs = decode(request.get("kwargs"))
         rules = decode(request.get("rules")) or {}
         bind = [str(name) for name in rules.get("bind") or []]
-        message = rules.get("withhold")
         shell.cell_outputs = _Outputs()  # a call's displays are discarded, like its prints
         with (
             contextlib.redirect_stdout(_Stream(None, "")),
@@ -339,20 +344,18 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
             try:
                 if not callable(function):
                     raise TypeError(f"{request.get('name')} is not callable")
-                with (
-                    stand_ins(namespace, bind, ask),
-                    withheld(message if isinstance(message, str) else None),
-                ):
-                    if request.get("loop"):
-                        from pendlab.simulation.held import forces_asked
-
-                        value = forces_asked(function, *args, **kwargs)
+                with contextlib.ExitStack() as rules_held:
+                    rules_held.enter_context(stand_ins(namespace, bind, ask))
+                    for target, argument in rules.get("enter") or []:
+                        rules_held.enter_context(_hook(target)(argument))
+                    loop = request.get("loop")
+                    if loop:
+                        value = _hook(loop)(function, *args, **kwargs)
                     else:
                         value = function(*args, **kwargs)
             except BaseException as exc:
-                from pendlab.selfcheck.frames import where_raised
-
-                evalue = str(exc)[:2000] + where_raised(exc, shell)
+                where = rules.get("where")
+                evalue = str(exc)[:2000] + (_hook(where)(exc, shell) if where else "")
                 return {"error": {"ename": type(exc).__name__, "evalue": evalue}}
             finally:
                 _close_figures()

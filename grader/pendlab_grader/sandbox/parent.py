@@ -34,6 +34,7 @@ from .callbacks import Callbacks, Served
 from .codec import decode, encode
 from .confine import confinement_requested
 from .errors import ProtocolError, SandboxUnavailable, student_error
+from .hooks import ChildHooks
 from .limits import ResourceLimits, Timeouts
 from .outputs import CellResult, clean_error, clean_outputs, error_output
 from .process import ChildDied, ChildProcess
@@ -144,8 +145,8 @@ class SandboxNamespace(Mapping[str, Any]):
         returns_function: bool = False,
     ) -> Any:
         """Call ``name`` in the child with the grader's versions of the functions in `bind` in
-        its namespace and, if `withhold` is given, pendlab's simulation withheld with that
-        message.
+        its namespace and, if `withhold` is given, inside the sandbox's withhold hook called with
+        that message (:class:`~pendlab_grader.sandbox.hooks.ChildHooks`).
 
         The child binds a stand-in for each name of `bind`; when the student's code calls one,
         ``bind[name](args, kwargs, deadline)`` runs here and its value goes back
@@ -153,7 +154,12 @@ class SandboxNamespace(Mapping[str, Any]):
         returns comes back as a :class:`StudentFunction` whose calls run in the child under the
         same rules.
         """
-        rules: dict[str, Any] = {"bind": sorted(bind), "withhold": withhold}
+        hooks = self._sandbox.hooks
+        rules: dict[str, Any] = {"bind": sorted(bind)}
+        if withhold is not None:
+            if hooks.withhold is None:
+                raise ValueError("this sandbox has no withhold hook (ChildHooks.withhold)")
+            rules["enter"] = [[hooks.withhold, withhold]]
         if returns_function:
             rules["returns"] = "function"
         return self._sandbox.call(name, *args, _rules=rules, _serve=dict(bind))
@@ -186,6 +192,10 @@ class Sandbox:
         The execution count of each cell, the ``In [n]`` the notebook shows beside it; the
         child runs the cell under that number, so that its tracebacks name the cell as the
         feedback does (default: 1, 2, …).
+    hooks : ChildHooks, optional
+        What the child runs around a check's calls: the withholding, a returned function run
+        as a loop, where an error was raised (default: nothing; the grader gives the course's,
+        :data:`pendlab_grader.reference.CHILD_HOOKS`).
 
     Raises
     ------
@@ -210,6 +220,7 @@ class Sandbox:
         spares: Spares | None = None,
         refill: bool = False,
         counts: Sequence[int] | None = None,
+        hooks: ChildHooks | None = None,
     ):
         if refill and spares is None:
             raise ValueError("refill=True needs the spares to start the next spare in")
@@ -224,6 +235,7 @@ class Sandbox:
             )
         self.limits = limits or ResourceLimits()
         self.timeouts = timeouts or Timeouts()
+        self.hooks = hooks or ChildHooks()
         self.confine = confinement_requested(confine)
         self.hidden_paths = [os.path.abspath(p) for p in (*hidden_paths, os.getcwd())]
         self.cell_results: list[CellResult] = [CellResult() for _ in self.cells]
@@ -409,10 +421,10 @@ class Sandbox:
         """Call the submission's function ``name`` in the child; return its decoded result.
 
         ``_rules`` (from the namespace's ``call``) names the functions the child binds
-        stand-ins for, the message that withholds pendlab's simulation for the call, and
-        whether a function it returns is kept in the child; ``_serve`` holds what runs here
-        when a stand-in is called. ``_handle`` (the child's handle and which child) calls such
-        a kept function instead, and ``_loop`` runs it as a digital controller there.
+        stand-ins for, the hooks it enters around the call and the one that says where an error
+        was raised, and whether a function it returns is kept in the child; ``_serve`` holds
+        what runs here when a stand-in is called. ``_handle`` (the child's handle and which
+        child) calls such a kept function instead, and ``_loop`` runs it with the loop hook.
         """
         try:
             payload = {
@@ -420,7 +432,7 @@ class Sandbox:
                 "name": name,
                 "args": encode(list(args)),
                 "kwargs": encode(dict(kwargs)),
-                "rules": encode(_rules or {}),
+                "rules": encode({"where": self.hooks.where, **(_rules or {})}),
             }
         except TypeError as error:
             raise TypeError(f"only plain data can be passed to student code: {error}") from None
@@ -433,7 +445,9 @@ class Sandbox:
                 )
             payload["handle"] = handle
             if _loop:
-                payload["loop"] = True
+                if self.hooks.loop is None:
+                    raise ValueError("this sandbox has no loop hook (ChildHooks.loop)")
+                payload["loop"] = self.hooks.loop
         reply = self._call_request(payload, name, Callbacks(_serve or {}))
         if reply.get("error") is not None:
             error = clean_error(reply["error"]) or {}
