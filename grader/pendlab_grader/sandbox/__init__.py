@@ -38,7 +38,13 @@ The modules, one idea each:
 - :mod:`~pendlab_grader.sandbox.callbacks`: the grader's versions of functions, asked for by the
   child and run by the parent;
 - :mod:`~pendlab_grader.sandbox.limits`: what the child is held to, how long the parent waits;
+- :mod:`~pendlab_grader.sandbox.hooks`: what the child runs around a call, as the grading code
+  names it (the sandbox imports no course's rules of its own);
 - :mod:`~pendlab_grader.sandbox.confine`: the bubblewrap command line, and why it may fail;
+- :mod:`~pendlab_grader.sandbox.seccomp`: the system calls the child may not make (IPC, keyring,
+  xattrs, namespaces, mounts), as a filter bubblewrap loads;
+- :mod:`~pendlab_grader.sandbox.cgroup`: a memory cgroup for all the child holds, where one can
+  be had;
 - :mod:`~pendlab_grader.sandbox.process`: one child process, started, spoken to and stopped;
 - :mod:`~pendlab_grader.sandbox.child`: the child's own loop, an IPython shell;
 - :mod:`~pendlab_grader.sandbox.outputs`: what the parent keeps of a cell's outputs;

@@ -2,7 +2,7 @@
 
 The parent names each hook as ``"module:attribute"``, and the child imports it there (from what
 its file system holds: the course package and the sandbox). A sandbox made without hooks runs a call
-as it is; the grader gives the course's (:data:`pendlab_grader.reference.CHILD_HOOKS`).
+as it is; the grader gives the course's (``pendlab_grader.reference.CHILD_HOOKS``).
 """
 
 from __future__ import annotations

@@ -116,7 +116,7 @@ class StudentFunction:
 class SandboxNamespace(Mapping[str, Any]):
     """The submission's globals as seen by a check: stand-ins for functions, copies of data.
 
-    It is the sandbox's :class:`~pendlab_grader.runners.Runner`: :meth:`call` runs a function in
+    It is the sandbox's runner (``pendlab_grader.runners.Runner``): :meth:`call` runs a function in
     the child under a check's rules.
     """
 
@@ -195,7 +195,7 @@ class Sandbox:
     hooks : ChildHooks, optional
         What the child runs around a check's calls: the withholding, a returned function run
         as a loop, where an error was raised (default: nothing; the grader gives the course's,
-        :data:`pendlab_grader.reference.CHILD_HOOKS`).
+        ``pendlab_grader.reference.CHILD_HOOKS``).
 
     Raises
     ------
