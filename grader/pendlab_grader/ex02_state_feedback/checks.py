@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
 from ..base import CheckFailed, graded_check
@@ -61,7 +62,7 @@ OTHER_WEIGHTS = ((np.diag([10.0, 1.0, 100.0, 1.0]), 0.1),)
 
 @graded_check(ASSIGNMENT, "lqr_gain")
 def check_lqr_gain(answers, hidden):
-    weights = [(np.eye(4), 1.0)]
+    weights = [lqr_weights()]
     if hidden:
         weights += list(OTHER_WEIGHTS)
     for p in parameter_sets(f"{ASSIGNMENT}/lqr", hidden):
@@ -87,8 +88,9 @@ def _lqr_diagnosis(K, p, A, B, Q, R, expected):
             f"K is the LQR gain of preset A, not of {describe(p)} — compute it from p instead "
             "of using numbers"
         )
-    if not (np.allclose(Q, np.eye(4)) and R == 1.0) and close(
-        K, control.lqr(A, B, np.eye(4), 1)[0]
+    Q_course, R_course = lqr_weights()
+    if not (np.allclose(Q, Q_course) and R_course == R) and close(
+        K, control.lqr(A, B, Q_course, R_course)[0]
     ):
         return "K is the LQR gain for Q = I, R = 1, not for the Q and R passed to lqr_gain"
     if np.max(np.linalg.eigvals(A - B @ K).real) >= 0:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
 from ..checks import describe, linear_model
@@ -47,7 +48,7 @@ def _place_gain() -> list[dict]:
 
 
 def _lqr_gain() -> list[dict]:
-    p, Q, R = PRESETS["A"], np.eye(4), 1.0
+    p, (Q, R) = PRESETS["A"], lqr_weights()
     A, B, _ = linear_model(p)
     expected = control.lqr(A, B, Q, R)[0]
     where = f"for {describe(p)}"

@@ -7,7 +7,8 @@ runs them in the grader's process when a stand-in asks.
 from __future__ import annotations
 
 import control
-import numpy as np
+
+from pendlab.design import lqr_weights
 
 from ..answering import answer, as_gain, until_fall, upright
 from ..ex02_state_feedback.answers import lqr_gain, place_gain
@@ -23,7 +24,7 @@ def simulate_feedback(p, K, x0, t):
 def catching_gain(p):
     """A gain that catches the rod of exercise 3's task: LQR with Q = I, R = 1."""
     A, B, _ = upright(p)
-    return control.lqr(A, B, np.eye(4), 1.0)[0]
+    return control.lqr(A, B, *lqr_weights())[0]
 
 
 #: The grader's version of each graded function of the assignment, by name.

@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
 from ..base import CheckFailed, graded_check
@@ -61,7 +62,7 @@ def check_gains_on_nonlinear(answers, hidden):
             call(answers, "place_gain", p, list(POLES), context=where), f"place_gain {where}"
         )
         K_lqr = gain_answer(
-            call(answers, "lqr_gain", p, np.eye(4), 1.0, context=where), f"lqr_gain {where}"
+            call(answers, "lqr_gain", p, *lqr_weights(), context=where), f"lqr_gain {where}"
         )
         _require_catch(p, K_place, angles, "K from place_gain")
         _require_catch(p, K_lqr, angles, "K from lqr_gain")
@@ -89,7 +90,7 @@ def check_simulate_feedback(answers, hidden):
         if design == "place":
             K = control.place(A, B, POLES)
         else:
-            K = control.lqr(A, B, np.eye(4), 1.0)[0]
+            K = control.lqr(A, B, *lqr_weights())[0]
         where = f"for {describe(p)} from x0 = ({', '.join(f'{v:g}' for v in x0)})"
         answer = call(
             answers, "simulate_feedback", p, K.copy(), np.array(x0), t.copy(), context=where

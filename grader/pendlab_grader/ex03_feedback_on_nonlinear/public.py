@@ -6,6 +6,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
 from ..checks import describe, linear_model, reference_run
@@ -66,7 +67,7 @@ def _gains_on_nonlinear() -> list[dict]:
         ),
         case(
             "lqr_gain",
-            [p, np.eye(4), 1.0],
+            [p, *lqr_weights()],
             reader("gain", f"lqr_gain {where}"),
             catch_steps(p, angles, "K from lqr_gain"),
             context=where,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS, Params
 
 from ..base import CheckFailed, graded_check
@@ -30,7 +31,7 @@ def gain(p: Params, design: str) -> np.ndarray:
     A, B, _ = linear_model(p)
     if design == "place":
         return control.place(A, B, POLES)
-    return control.lqr(A, B, np.eye(4), 1.0)[0]
+    return control.lqr(A, B, *lqr_weights())[0]
 
 
 def _unseen() -> Params:

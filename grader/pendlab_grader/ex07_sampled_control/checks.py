@@ -13,6 +13,7 @@ import functools
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS, Params
 
 from ..base import CheckFailed, graded_check
@@ -164,7 +165,7 @@ def check_discrete_place_gain(answers, hidden):
 
 @graded_check(ASSIGNMENT, "discrete_lqr_gain")
 def check_discrete_lqr_gain(answers, hidden):
-    for p, T, (Q, R) in _design_cases("lqr", hidden, (np.eye(4), 1.0), OTHER_WEIGHTS):
+    for p, T, (Q, R) in _design_cases("lqr", hidden, lqr_weights(), OTHER_WEIGHTS):
         where = _where(p, T)
         answer = call(answers, "discrete_lqr_gain", p, T, Q.copy(), R, context=where)
         K = gain_answer(answer, f"discrete_lqr_gain {where}")
@@ -220,7 +221,7 @@ def _design(p: Params, design: str, T: float) -> np.ndarray:
         A, B, _ = linear_model(p)
         return control.place(A, B, POLES)
     if design == "dlqr":
-        return dlqr_sampled(p, T, np.eye(4), 1.0)
+        return dlqr_sampled(p, T, *lqr_weights())
     return placed_discrete(p, T, POLES)
 
 

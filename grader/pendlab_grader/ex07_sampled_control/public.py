@@ -8,6 +8,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
 from ..checks import describe, linear_model, reference_run
@@ -126,7 +127,7 @@ def _discrete_place_gain() -> list[dict]:
 
 
 def _discrete_lqr_gain() -> list[dict]:
-    p, T, Q, R = PRESETS["A"], 0.1, np.eye(4), 1.0
+    p, T, (Q, R) = PRESETS["A"], 0.1, lqr_weights()
     where = ex07._where(p, T)
     expected = dlqr_sampled(p, T, Q, R)
     A, B, _ = linear_model(p)
