@@ -2,8 +2,8 @@
 
 The lecture's exercise 2 places the closed-loop poles at {−1, −2, −3, −4} and minimises
 J = ∫ (xᵀQx + uᵀRu) dt with Q = I₄, R = 1; the observers of exercises 5 and 6 are placed at
-{−5, −6, −7, −8}, faster than the controller. The chapters, the notebooks' tasks and the grader
-all speak of these; they are defined here, once.
+{−5, −6, −7, −8}, faster than the controller; exercise 8 balances with Q = diag(10, 1, 10, 1).
+The chapters, the notebooks' tasks and the grader all speak of these; they are defined here, once.
 
 Examples
 --------
@@ -21,7 +21,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["CONTROLLER_POLES", "LQR_INPUT_WEIGHT", "OBSERVER_POLES", "lqr_weights"]
+__all__ = [
+    "BALANCING_WEIGHTS",
+    "CONTROLLER_POLES",
+    "LQR_INPUT_WEIGHT",
+    "OBSERVER_POLES",
+    "lqr_weights",
+]
 
 #: The closed-loop poles of exercise 2(a), eig(A − BK).
 CONTROLLER_POLES: tuple[float, ...] = (-1.0, -2.0, -3.0, -4.0)
@@ -29,6 +35,8 @@ CONTROLLER_POLES: tuple[float, ...] = (-1.0, -2.0, -3.0, -4.0)
 OBSERVER_POLES: tuple[float, ...] = (-5.0, -6.0, -7.0, -8.0)
 #: R of exercise 2(b), a number: the input u is a scalar.
 LQR_INPUT_WEIGHT = 1.0
+#: The diagonal of Q of exercise 8's balancing gain, discrete LQR at 100 Hz with R = 1.
+BALANCING_WEIGHTS: tuple[float, ...] = (10.0, 1.0, 10.0, 1.0)
 
 
 def lqr_weights() -> tuple[NDArray[np.float64], float]:

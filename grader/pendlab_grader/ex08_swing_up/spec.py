@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pendlab.design import BALANCING_WEIGHTS
+
 from ..specs import Cell, Check
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "08-swing-up"
 
 #: The balancing gain's weights in the task: Q = diag(10, 1, 10, 1), R = 1, at 100 Hz.
-WEIGHTS = (10.0, 1.0, 10.0, 1.0)
+WEIGHTS = BALANCING_WEIGHTS
 #: How many unseen parameter sets the hidden cases draw from exercise 8's range.
 UNSEEN = 3
 

@@ -32,6 +32,7 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pendlab.design import BALANCING_WEIGHTS
 from pendlab.feedback import as_gain
 from pendlab.model import dynamics, energy, equilibrium, linear_matrices
 from pendlab.params import Params, as_params
@@ -122,7 +123,7 @@ class SwingUpDesign:
     rate_floor: float = 0.05
     centering: float = 0.3
     damping: float = 1.0
-    weights: tuple[float, float, float, float] = (10.0, 1.0, 10.0, 1.0)
+    weights: tuple[float, ...] = BALANCING_WEIGHTS
     switch_angle: float = 0.5
 
     def __post_init__(self) -> None:
@@ -221,7 +222,7 @@ def _swing_up_force(x: NDArray[np.float64], p: Params, u_max: float, design: Swi
 def balancing_gain(
     p: Params | str,
     sample_time: float = SAMPLE_TIME,
-    weights: ArrayLike = (10.0, 1.0, 10.0, 1.0),
+    weights: ArrayLike = BALANCING_WEIGHTS,
 ) -> NDArray[np.float64]:
     """The balancing gain K of u_k = −K x_k: discrete LQR on the sampled upright model.
 
