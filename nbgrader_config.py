@@ -24,9 +24,18 @@ c.ExecutePreprocessor.timeout = 120
 # Nothing of a submission runs in the instructor's browser either: the autograded notebook keeps
 # only outputs and Markdown that show, and the feedback and the Formgrader (which reads this
 # file) render sanitised HTML (c.HTMLExporter.sanitize_html and the course's clean_html).
-from pendlab_grader.autograde import configure  # noqa: E402
+# nbgrader reads a configuration file that raises as if it were empty, and would then grade in
+# a plain kernel: a SystemExit is the one error it does not swallow, so it stops here instead.
+try:
+    from pendlab_grader.autograde import configure
 
-configure(c)
+    configure(c)
+except Exception as error:
+    raise SystemExit(
+        f"nbgrader_config.py: pendlab's sandboxed grader could not be installed ({error!r}); "
+        "nbgrader would run the submissions in a plain kernel, so it stops here. Install the "
+        "grader (make, or pip install -e . -e ./grader) in the environment nbgrader runs in."
+    ) from error
 c.SandboxedGrade.cell_timeout = 60  # seconds per answer cell
 c.SandboxedGrade.call_timeout = 30  # seconds per call of a student's function
 c.SandboxedGrade.notebook_timeout = 300  # seconds for all of a notebook: cells, replays, checks
