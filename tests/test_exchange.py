@@ -22,9 +22,9 @@ from pathlib import Path
 
 import nbformat
 import pytest
+from graded_course import MISTAKES, SOLUTION_REGION
 from nbgrader_helpers import BIN, ROOT, autograded_tests, nbgrader_cells, notebook_path, read
 from ordinary_user import account, run_as
-from test_nbgrader_roundtrip import MISTAKES, SOLUTION_REGION
 
 from pendlab_grader.secret import SECRET_FILE
 

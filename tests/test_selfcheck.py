@@ -22,9 +22,9 @@ import sys
 import numpy as np
 import pytest
 import swing_up_answers
+from graded_course import MISTAKES
 from nbgrader_helpers import ROOT
 from notebook_answers import answers, outcome
-from test_nbgrader_roundtrip import MISTAKES
 
 import pendlab
 from pendlab.selfcheck import CheckFailed, records, run_check

@@ -63,10 +63,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
+from graded_course import MISTAKES, submission
 from nbformat import write
 from nbgrader.api import Gradebook, MissingEntry
 from nbgrader_helpers import BIN, ROOT, autograded_tests, kernel_env, nbgrader, notebook_path, read
-from test_nbgrader_roundtrip import MISTAKES, submission
 
 from pendlab_grader.lms_collect import Filed, Skipped, file_downloads, parse_download_name
 from pendlab_grader.roster import Roster, RosterStudent, name_key, read_platform_export

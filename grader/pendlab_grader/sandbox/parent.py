@@ -14,8 +14,8 @@ progress, or the answer cell it was running; the other cells are replayed in a f
 :meth:`Sandbox.restart` brings a fresh child with the same answer cells for the next check.
 
 What one notebook may cost is bounded, whatever its cells do: it has one wall-clock budget
-(:attr:`~pendlab_grader.sandbox.limits.Timeouts.notebook_timeout`) for its cells, their replays
-and its checks' calls together; at most :data:`MAX_CELLS` answer cells run; and the earlier
+(``notebook_timeout`` of :class:`~pendlab_grader.sandbox.limits.Timeouts`) for its cells, their
+replays and its checks' calls together; at most :data:`MAX_CELLS` answer cells run; and the earlier
 cells are replayed for the first :data:`LOSSES_REPLAYED` cells that lose the child, not for
 later ones. Without these a notebook whose cells alternately sleep and crash the child would
 cost time growing with the square of its length.
