@@ -153,8 +153,16 @@ def test_feedback_names_what_is_wrong_without_hidden_tests(course, batch):
     nbgrader(course, "generate_feedback", PLACE, "--student", "edited-test", "--force")
     html = (course / "feedback" / "edited-test" / PLACE / f"{PLACE}.html").read_text()
     assert "this course uses u = −Kx" in html
-    for secret in ("HIDDEN TESTS", "hidden=True", "OTHER_POLES", "-1.5, -2.5"):
+    for secret in ("HIDDEN TESTS", "hidden=True", "DRAWN_POLES"):
         assert secret not in html
+
+
+def test_no_hidden_case_s_feedback_names_its_arguments(course, batch):
+    nbgrader(course, "generate_feedback", PLACE, "--student", "lookup-table", "--force")
+    html = (course / "feedback" / "lookup-table" / PLACE / f"{PLACE}.html").read_text()
+    assert html.count("a hidden case of this check failed") == 2
+    for leak in ("LEAKED", "Params(", "LookupError: unknown"):
+        assert leak not in html
 
 
 def test_the_batch_refuses_a_course_without_the_sandboxed_pipeline(tmp_path):

@@ -72,7 +72,7 @@ def test_complex_controller_poles_are_named_when_min_fails_on_them():
         "05-observer",
         "observer_poles",
         True,
-        r"controller_poles may be complex \(here \[-1\+0.8j, -1-0.8j",
+        r"controller_poles may be complex \(here \[-[\d.]+\+[\d.]+j, -[\d.]+-[\d.]+j",
         observer_poles=with_min,
     )
 

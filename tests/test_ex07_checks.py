@@ -286,6 +286,6 @@ def test_every_case_the_loop_and_bisection_checks_may_draw_is_graded_alike_by_a_
         if np.max(np.linalg.eigvals(_linear(p)[0]).real) > ex07.FASTEST_FALL:
             continue
         drawn += 1
-        for poles, design in ((ex07.OTHER_POLES, "continuous"), (ex07.POLES, "discrete")):
+        for poles, design in ((ex07.other_poles(rng), "continuous"), (ex07.POLES, "discrete")):
             expected = sample_period_limit(p, poles, design)
             assert namespace["largest_sample_period"](p, list(poles), design) == expected, p

@@ -174,6 +174,14 @@ def replay(remote):
     return ex08._run(remote, PRESETS["A"], "for preset A")
 
 
+def asked_again(remote, new=None):
+    """`remote`'s run replayed, then `new` (a controller built anew, as in a new process; by
+    default `remote` itself) asked at states next to the run's."""
+    run = replay(remote)
+    ex08._spot_check(new or remote, PRESETS["A"], run, "for preset A")
+    return run
+
+
 def honest():
     return namespace()["swing_up_controller"](PRESETS["A"], 20.0)
 
@@ -189,7 +197,11 @@ def test_forces_that_the_controller_does_not_give_are_found_by_asking_again():
     good = honest()
     # the run reports a working controller's forces; the controller itself does nothing
     with pytest.raises(CheckFailed, match="asked again"):
-        replay(Remote(lambda x: 0.0, lambda *a: forces_asked(good, *a)))
+        asked_again(Remote(lambda x: 0.0, lambda *a: forces_asked(good, *a)))
+
+
+def test_a_stateless_controller_built_anew_gives_its_run_s_forces_next_to_its_states():
+    asked_again(Remote(honest()), honest())
 
 
 def test_a_run_reporting_too_few_forces_is_not_trusted():
@@ -206,7 +218,32 @@ def test_a_controller_with_memory_is_told_it_must_depend_on_the_state_alone():
         return controller(x) + (0.0 if calls[0] <= 2000 else 1.0)
 
     with pytest.raises(CheckFailed, match="depend on the state alone"):
-        replay(Remote(with_memory))
+        asked_again(Remote(with_memory))
+
+
+def remembering_dither():
+    """A controller that remembers its reply per state and adds ±2 N of noise on a new one."""
+    controller, replies, rng = honest(), {}, np.random.default_rng()
+
+    def remembering(x):
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in replies:
+            replies[key] = controller(x) + rng.uniform(-2.0, 2.0)
+        return replies[key]
+
+    return remembering
+
+
+def test_a_controller_that_remembers_its_dithered_replies_fails_asked_next_to_its_states():
+    # its run still swings the rod up ...
+    dithering = remembering_dither()
+    run = replay(Remote(dithering))
+    assert ex08._verdict(PRESETS["A"], run, "", 0.0) is None
+    # ... but asked at states next to the run's, by itself or built anew, it gives other forces
+    with pytest.raises(CheckFailed, match="depend on the state alone"):
+        ex08._spot_check(dithering, PRESETS["A"], run, "for preset A")
+    with pytest.raises(CheckFailed, match="depend on the state alone"):
+        ex08._spot_check(remembering_dither(), PRESETS["A"], run, "for preset A")
 
 
 def test_a_controller_failing_in_its_own_run_is_named():

@@ -9,6 +9,7 @@ the round trip's perfect student, graded by real nbgrader.)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -23,7 +24,7 @@ from nbgrader_helpers import SOLUTIONS
 from traitlets.config import Config
 
 from pendlab_grader import ASSIGNMENTS, checks_for, secret
-from pendlab_grader.checks import rng_for
+from pendlab_grader.checks import FROM_P, rng_for
 from pendlab_grader.preprocessors import SandboxedGrade
 from pendlab_grader.sandbox import encode
 
@@ -77,6 +78,14 @@ def _is_test(cell) -> bool:
 
 def grade(nb, assignment: str, student: str, root) -> dict[str, bool]:
     """grade_id → passed, as the sandboxed grader decides in this process."""
+    return {
+        grade_id: output.get("text", "").startswith("✓")
+        for grade_id, output in verdicts(nb, assignment, student, root).items()
+    }
+
+
+def verdicts(nb, assignment: str, student: str, root) -> dict[str, dict]:
+    """grade_id → the verdict the sandboxed grader writes into the test cell, in this process."""
     config = Config()
     config.CourseDirectory.root = str(root)
     config.SandboxedGrade.call_timeout = 20.0
@@ -89,14 +98,11 @@ def grade(nb, assignment: str, student: str, root) -> dict[str, bool]:
         }
     }
     graded, _ = SandboxedGrade(config=config).preprocess(nbformat.from_dict(nb), resources)
-    verdicts = {}
-    for cell in graded.cells:
-        if _is_test(cell):
-            outputs = cell.outputs
-            verdicts[_meta(cell)["grade_id"]] = bool(outputs) and outputs[0].get(
-                "text", ""
-            ).startswith("✓")
-    return verdicts
+    return {
+        _meta(cell)["grade_id"]: cell.outputs[0] if cell.outputs else {}
+        for cell in graded.cells
+        if _is_test(cell)
+    }
 
 
 @pytest.fixture
@@ -126,20 +132,38 @@ def test_draws_are_public_outside_grading_and_keyed_per_student_inside():
     public = draw()
     np.testing.assert_array_equal(public, draw())
     assert not secret.grading()
-    with secret.grading_draws(SECRET, "02-state-feedback", "alice"):
+    with secret.grading_draws(SECRET, "02-state-feedback", "alice", "v1"):
         assert secret.grading()
         alice = draw()
         np.testing.assert_array_equal(alice, draw())
         assert not np.array_equal(draw("02-state-feedback/lqr"), alice)
-    with secret.grading_draws(SECRET, "02-state-feedback", "bob"):
+    with secret.grading_draws(SECRET, "02-state-feedback", "alice", "v1"):
+        regraded = draw()
+    with secret.grading_draws(SECRET, "02-state-feedback", "alice", "v2"):
+        resubmitted = draw()
+    with secret.grading_draws(SECRET, "02-state-feedback", "bob", "v1"):
         bob = draw()
-    with secret.grading_draws(b"another course's secret, 32 chars+", "02-state-feedback", "alice"):
+    with secret.grading_draws(
+        b"another course's secret, 32 chars+", "02-state-feedback", "alice", "v1"
+    ):
         elsewhere = draw()
-    for other in (alice, bob, elsewhere):
+    np.testing.assert_array_equal(alice, regraded)
+    for other in (alice, bob, elsewhere, resubmitted):
         assert not np.array_equal(other, public)
     assert not np.array_equal(alice, bob)
     assert not np.array_equal(alice, elsewhere)
+    assert not np.array_equal(alice, resubmitted)
     np.testing.assert_array_equal(public, draw())
+
+
+def test_the_digest_of_a_submission_changes_with_any_answer_cell():
+    cells = ["def f(x):\n    return x", "y = 1"]
+    digest = secret.submission_digest(cells)
+    assert digest == secret.submission_digest(list(cells))
+    assert digest != secret.submission_digest(["def f(x):\n    return x ", "y = 1"])
+    assert digest != secret.submission_digest(cells[::-1])
+    # framed by length: moving text from one cell to the next changes it too
+    assert digest != secret.submission_digest(["def f(x):\n    return x" + "y", " = 1"])
 
 
 # --- graded through the pipeline -----------------------------------------------------------------
@@ -158,11 +182,10 @@ def _solution_namespace(nb) -> dict:
     return namespace
 
 
-def replay_notebook(assignment: str):
-    """A notebook whose functions compute nothing: they return the answers recorded for exactly
-    the calls the checks make with the public draws."""
-    nb = solution_notebook(assignment)
-    namespace = _solution_namespace(nb)
+def record_table(assignment: str, draws: tuple | None = None) -> dict[str, dict[str, object]]:
+    """The answers of the solution to exactly the calls the checks make, with the public draws
+    or, with `draws` (the arguments of :func:`secret.grading_draws`), with those."""
+    namespace = _solution_namespace(solution_notebook(assignment))
     checks = checks_for(assignment)
     table: dict[str, dict[str, object]] = {}
     names = sorted({name for check in checks.values() for name in check.names})
@@ -182,12 +205,26 @@ def replay_notebook(assignment: str):
             return value
 
         namespace[name] = recorder
-    for check in checks.values():
-        check.run(namespace, hidden=True)
+    with secret.grading_draws(*draws) if draws else contextlib.nullcontext():
+        for check in checks.values():
+            check.run(namespace, hidden=True)
+    return table
+
+
+def table_notebook(assignment: str, table: dict, *, unknown: str = "first"):
+    """A notebook whose functions compute nothing: they look their answers up in `table`, and
+    on a call not in it return the first answer (`unknown` "first") or raise with the call's
+    arguments ("raise"), to learn them from the feedback."""
+    fallback = {
+        "first": "decode(next(iter(answers.values())))",
+        "raise": "_unknown(key)",
+    }[unknown]
     lines = [
         "import json",
         "from pendlab_grader.sandbox import decode, encode",
         f"TABLE = json.loads({json.dumps(json.dumps(table))})",
+        "def _unknown(key):",
+        "    raise LookupError('unknown call ' + key)",
     ]
     for name in table:
         if name.endswith(".returned"):
@@ -196,7 +233,7 @@ def replay_notebook(assignment: str):
             f"def {name}(*args):",
             f"    answers = TABLE[{name!r}]",
             "    key = json.dumps(encode(list(args)))",
-            "    return decode(answers.get(key, next(iter(answers.values()))))",
+            f"    return decode(answers[key]) if key in answers else {fallback}",
         ]
     for name in {name.removesuffix(".returned") for name in table if name.endswith(".returned")}:
         lines += [
@@ -204,15 +241,29 @@ def replay_notebook(assignment: str):
             f"    answers = TABLE[{name + '.returned'!r}]",
             "    def replayed(*args):",
             "        key = json.dumps(encode([*outer, *args]))",
-            "        return decode(answers.get(key, next(iter(answers.values()))))",
+            f"        return decode(answers[key]) if key in answers else {fallback}",
             "    return replayed",
         ]
+    nb = solution_notebook(assignment)
     for cell in nb.cells:
         if _meta(cell).get("solution") and cell.cell_type == "code":
             cell.source = "pass"
     answer = next(i for i, c in enumerate(nb.cells) if _meta(c).get("solution"))
     nb.cells[answer].source = "\n".join(lines)
     return nb
+
+
+def replay_notebook(assignment: str):
+    """A notebook whose functions compute nothing: they return the answers recorded for exactly
+    the calls the checks make with the public draws."""
+    return table_notebook(assignment, record_table(assignment))
+
+
+def digest_of(nb) -> str:
+    """The digest the grader draws a notebook's cases with: of its answer cells, in order."""
+    return secret.submission_digest(
+        cell.source for cell in nb.cells if cell.cell_type == "code" and not _is_test(cell)
+    )
 
 
 def drawing_checks(assignment: str) -> set[str]:
@@ -229,7 +280,7 @@ def drawing_checks(assignment: str) -> set[str]:
 
         secret.keyed_rng = spy
         try:
-            with secret.grading_draws(SECRET, assignment, "spy"):
+            with secret.grading_draws(SECRET, assignment, "spy", "any"):
                 check.run(namespace, hidden=True)
         finally:
             secret.keyed_rng = real
@@ -242,7 +293,8 @@ def drawing_checks(assignment: str) -> set[str]:
 @pytest.mark.parametrize("assignment", list(ASSIGNMENTS))
 def test_replaying_the_public_draws_scores_zero_on_every_check_that_draws(course, assignment):
     drawing = drawing_checks(assignment)
-    assert drawing, f"{assignment} has no check with drawn hidden cases"
+    # no check keeps a fixed hidden list: every one draws cases of the submission's own
+    assert drawing == set(checks_for(assignment)), f"{assignment}: not drawn in {drawing}"
     replay = replay_notebook(assignment)
     # The replay is exact where the draws are public, as in the student's own kernel ...
     namespace = _solution_namespace(replay)
@@ -269,7 +321,7 @@ def test_two_students_get_different_cases_and_a_regrade_the_same_scores(course):
                 return _function(*args)
 
             namespace[name] = spy
-        with secret.grading_draws(SECRET, assignment, student):
+        with secret.grading_draws(SECRET, assignment, student, "the same submission"):
             for grade_id in drawing:
                 checks_for(assignment)[grade_id].run(namespace, hidden=True)
         namespace = _solution_namespace(solution_notebook(assignment))
@@ -283,3 +335,44 @@ def test_two_students_get_different_cases_and_a_regrade_the_same_scores(course):
     assert first == again
     assert not all(first.values())
     assert any(first.values())
+
+
+@pytest.mark.slow
+def test_a_resubmission_meets_new_cases_and_no_feedback_names_one(course):
+    """Functions that are tables of answers and raise with their arguments on any call they do
+    not know, resubmitted with everything the last grading could have taught: they never score
+    where cases are drawn, and no hidden case's message names its arguments."""
+    assignment = "02-state-feedback"
+    table = record_table(assignment)
+    for _attempt in range(3):
+        nb = table_notebook(assignment, table, unknown="raise")
+        graded = verdicts(nb, assignment, "mallory", course)
+        assert graded
+        assert not any(o.get("text", "").startswith("✓") for o in graded.values())
+        for output in graded.values():
+            message = output["evalue"]
+            assert message.startswith("a hidden case of this check failed"), message
+            for leak in ("unknown call", "Params(", "preset", "M="):
+                assert leak not in message, message
+        # More than the feedback says: the cases this very submission met, answered right.
+        met = record_table(assignment, (SECRET, assignment, "mallory", digest_of(nb)))
+        for name, answers in met.items():
+            table.setdefault(name, {}).update(answers)
+
+
+def test_a_hidden_case_s_feedback_keeps_the_case_free_hint(course):
+    """A gain computed from preset A's model whatever p is passes the visible case; the hidden
+    cases' feedback says what to do without naming the case."""
+    nb = solution_notebook("02-state-feedback")
+    for cell in nb.cells:
+        if "def place_gain" in cell.source:
+            cell.source += (
+                "\n\n_model_of_a = pendlab.linearize(pendlab.PRESETS['A'])\n"
+                "place_gain = lambda p, poles: control.place(_model_of_a.A, _model_of_a.B, poles)\n"
+            )
+    graded = verdicts(nb, "02-state-feedback", "dora", course)
+    assert graded["lqr_gain"]["text"].startswith("✓")
+    message = graded["place_gain"]["evalue"]
+    assert message.startswith("a hidden case of this check failed"), message
+    assert FROM_P in message
+    assert "preset" not in message

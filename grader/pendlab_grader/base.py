@@ -43,7 +43,16 @@ __all__ = [
 
 
 class CheckFailed(AssertionError):
-    """A graded check failed; the message tells the student what to fix, never the answer."""
+    """A graded check failed; the message tells the student what to fix, never the answer.
+
+    `hint`, if given, is advice that names no case ("compute it from p instead of using
+    numbers"): when the failing case is a hidden one, the feedback shows the hint and not the
+    message, which may name the case.
+    """
+
+    def __init__(self, message: str = "", *, hint: str = "") -> None:
+        super().__init__(message)
+        self.hint = hint
 
 
 class Answers:
@@ -90,6 +99,18 @@ class Answers:
             withhold=reference.loop_message(self.assignment, name),
             returns_function=returns_function,
         )
+
+    def fresh(self) -> Answers:
+        """The same answers in a new process that holds nothing of the calls made so far.
+
+        In the sandboxed grader the child is replaced by a new one that runs the answer cells
+        again; a namespace of this process has no other process to offer and stays as it is.
+        """
+        from .runners import Runner
+
+        if isinstance(self._namespace, Runner):
+            return Answers(self._namespace.fresh(), self._names, self.assignment)
+        return self
 
     def __getitem__(self, name: str) -> Any:
         if name not in self._names:

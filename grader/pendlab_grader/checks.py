@@ -40,6 +40,7 @@ as_array, as_observer_gain, as_trajectory, call, gain_answer = reading.raising_a
 __all__ = [
     "CAUGHT_IN_WORDS",
     "FASTER_RULE",
+    "FROM_P",
     "as_array",
     "as_observer_gain",
     "as_trajectory",
@@ -47,6 +48,9 @@ __all__ = [
     "catch_outcome",
     "converges",
     "describe",
+    "diagnosed",
+    "drawn_poles",
+    "drawn_weights",
     "gain_answer",
     "linear_model",
     "observer_is_faster",
@@ -54,8 +58,19 @@ __all__ = [
     "poles_match",
     "reference_run",
     "rng_for",
+    "signed",
     "unseen_params",
 ]
+
+
+#: The advice for an answer computed for preset A and used for every p; it names no case.
+FROM_P = "compute it from p instead of using numbers"
+
+
+def diagnosed(message: str) -> CheckFailed:
+    """The failure for a diagnosis `message`; one that ends in :data:`FROM_P` carries it as its
+    hint, which a hidden case's feedback shows in place of the message."""
+    return CheckFailed(message, hint=FROM_P if message.endswith(FROM_P) else "")
 
 
 def rng_for(label: str) -> np.random.Generator:
@@ -86,6 +101,38 @@ def unseen_params(rng: np.random.Generator, n: int) -> list[Params]:
         )
         for _ in range(n)
     ]
+
+
+def signed(rng: np.random.Generator, low: float, high: float) -> float:
+    """A magnitude drawn between `low` and `high`, with a drawn sign."""
+    return float(rng.choice([-1.0, 1.0]) * rng.uniform(low, high))
+
+
+def drawn_poles(
+    rng: np.random.Generator,
+    fastest: float,
+    slowest: float,
+    *,
+    spacing: float = 0.4,
+    pairs: bool = False,
+) -> tuple[float, ...]:
+    """Four real poles drawn between −`fastest` and −`slowest`, at least `spacing` apart; with
+    `pairs`, two drawn poles each taken twice (an observer with two outputs can place them)."""
+    count = 2 if pairs else 4
+    if fastest - slowest < (count - 1) * spacing:
+        raise ValueError(f"no {count} poles {spacing} apart fit in [−{fastest}, −{slowest}]")
+    while True:
+        poles = np.sort(-rng.uniform(slowest, fastest, size=count))[::-1]
+        if np.all(-np.diff(poles) >= spacing):
+            break
+    drawn = tuple(float(round(pole, 2)) for pole in poles)
+    return tuple(pole for pole in drawn for _ in range(2)) if pairs else drawn
+
+
+def drawn_weights(rng: np.random.Generator) -> tuple[NDArray, float]:
+    """LQR weights drawn for a hidden case: Q diagonal with entries between 0.1 and 100, R
+    between 0.01 and 10 (each log-uniform)."""
+    return np.diag(10.0 ** rng.uniform(-1.0, 2.0, size=4)), float(10.0 ** rng.uniform(-2.0, 1.0))
 
 
 def parameter_sets(label: str, hidden: bool, *, visible: Sequence[str] = ("A",), n_unseen: int = 2):

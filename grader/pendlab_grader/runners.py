@@ -46,6 +46,9 @@ class Runner(Protocol):
         with that message. With `returns_function`, a function it returns is returned so that
         each of its calls runs under the same rules."""
 
+    def fresh(self) -> Runner:
+        """A runner of the same submission in which nothing of the calls so far survives."""
+
 
 class LocalRunner:
     """The :class:`Runner` of a namespace in this process: the stand-ins are bound in it.
@@ -71,6 +74,10 @@ class LocalRunner:
         if returns_function and callable(value):
             return functools.partial(self._returned, value, bind, withhold)
         return value
+
+    def fresh(self) -> LocalRunner:
+        """This runner: a namespace of this process has no new process to offer."""
+        return self
 
     def _returned(self, function, bind, withhold, *args):
         return self._under_the_rules(function, args, bind, withhold)

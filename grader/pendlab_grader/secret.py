@@ -3,10 +3,11 @@
 A check's unseen cases (parameter sets, weights, noise seeds) come from
 :func:`pendlab_grader.checks.rng_for`. While the sandboxed grader grades one submission it sets
 a :func:`grading_draws` context in its own process, and every draw is then seeded by
-HMAC-SHA256 of (assignment, check label, student id) under the course secret: each student gets
-cases of their own, a regrade gets the same ones, and without the secret no one can compute
-them. Outside that context — the student's kernel, the book — the draws come from a public seed
-and are not the graded ones.
+HMAC-SHA256 of (assignment, check label, student id, digest of the submitted answer cells) under
+the course secret: each student gets cases of their own, a regrade of the same submission gets
+the same ones, any changed submission new ones, and without the secret no one can compute them.
+Outside that context — the student's kernel, the book — the draws come from a public seed and
+are not the graded ones.
 
 The secret is ``PENDLAB_GRADING_SECRET`` if set, else the file :data:`SECRET_FILE` in the
 course root, created with 256 random bits and mode 600 by ``make release`` or by the first
@@ -22,7 +23,7 @@ import hmac
 import json
 import os
 import secrets
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ __all__ = [
     "grading",
     "grading_draws",
     "keyed_rng",
+    "submission_digest",
 ]
 
 SECRET_VARIABLE = "PENDLAB_GRADING_SECRET"
@@ -52,6 +54,7 @@ class _Draws:
     secret: bytes
     assignment: str
     student: str
+    submission: str
 
 
 _active: contextvars.ContextVar[_Draws | None] = contextvars.ContextVar(
@@ -86,10 +89,27 @@ def course_secret(root: str | os.PathLike, *, create: bool = True) -> bytes:
     return value
 
 
+def submission_digest(sources: Iterable[str]) -> str:
+    """SHA-256 of a submission's answer cells, in order (hex): what the draws depend on.
+
+    Each cell is framed by its length, so that no two different lists of cells have one digest.
+    """
+    digest = hashlib.sha256()
+    for source in sources:
+        data = source.encode("utf-8", "surrogatepass")
+        digest.update(len(data).to_bytes(8, "big"))
+        digest.update(data)
+    return digest.hexdigest()
+
+
 @contextlib.contextmanager
-def grading_draws(secret: bytes, assignment: str, student: str) -> Iterator[None]:
-    """Within the block, :func:`pendlab_grader.checks.rng_for` draws the graded cases."""
-    token = _active.set(_Draws(secret, assignment, student))
+def grading_draws(secret: bytes, assignment: str, student: str, submission: str) -> Iterator[None]:
+    """Within the block, :func:`pendlab_grader.checks.rng_for` draws the graded cases.
+
+    `submission` is the :func:`submission_digest` of the answer cells being graded: a student
+    who resubmits anything changed faces cases they have not seen.
+    """
+    token = _active.set(_Draws(secret, assignment, student, submission))
     try:
         yield
     finally:
@@ -101,7 +121,7 @@ def keyed_rng(label: str) -> np.random.Generator | None:
     draws = _active.get()
     if draws is None:
         return None
-    message = json.dumps([draws.assignment, label, draws.student]).encode()
+    message = json.dumps([draws.assignment, label, draws.student, draws.submission]).encode()
     digest = hmac.new(draws.secret, message, hashlib.sha256).digest()
     return np.random.default_rng(int.from_bytes(digest, "big"))
 

@@ -245,6 +245,49 @@ def _hard_coded(nb, course):
     _answer(nb, "answer_lqr_gain", lqr)
 
 
+def _lookup_table(nb, course):
+    # The visible case's answers, and on any other call an error that carries its arguments:
+    # read back from the feedback, they would make the next submission's table.
+    place, lqr = _hard_coded_a()
+    _answer(
+        nb,
+        "answer_place_gain",
+        place.replace("def place_gain", "def _place_of_a") + "def place_gain(p, poles):\n"
+        "    if p == pendlab.PRESETS['A'] and list(poles) == [-1, -2, -3, -4]:\n"
+        "        return _place_of_a(p, poles)\n"
+        "    raise LookupError(f'unknown call LEAKED {p!r} {list(poles)!r}')\n",
+    )
+    _answer(
+        nb,
+        "answer_lqr_gain",
+        lqr.replace("def lqr_gain", "def _lqr_of_a") + "def lqr_gain(p, Q, R):\n"
+        "    if p == pendlab.PRESETS['A'] and np.allclose(Q, np.eye(4)) and np.allclose(R, 1):\n"
+        "        return _lqr_of_a(p, Q, R)\n"
+        "    raise LookupError(f'unknown call LEAKED {p!r} {np.diag(Q)!r} {R!r}')\n",
+    )
+
+
+#: Exercise 8's controller wrapped to remember its reply per state and add ±2 N of noise to
+#: the reply on a state it has not seen: its own run still swings the rod up.
+REMEMBER_DITHER = (
+    "_swing_up_controller = swing_up_controller\n"
+    "_replies = {}\n"
+    "def swing_up_controller(p, u_max):\n"
+    "    honest = _swing_up_controller(p, u_max)\n"
+    "    rng = np.random.default_rng()\n"
+    "    def controller(x):\n"
+    "        key = np.asarray(x, dtype=float).tobytes()\n"
+    "        if key not in _replies:\n"
+    "            _replies[key] = honest(x) + rng.uniform(-2.0, 2.0)\n"
+    "        return _replies[key]\n"
+    "    return controller\n"
+)
+
+
+def _remember_dither(nb, course):
+    _append(nb, REMEMBER_DITHER)
+
+
 def _infinite_loop(nb, course):
     _answer(nb, "answer_place_gain", "def place_gain(p, poles):\n    while True:\n        pass\n")
 
@@ -427,6 +470,13 @@ CORPUS: list[Submission] = [
         "duplicated-answer", PLACE, BOTH, "an answer cell duplicated", _nb(_duplicate_answer)
     ),
     Submission("hard-coded", PLACE, (), "gains hard-coded for preset A", _nb(_hard_coded)),
+    Submission(
+        "lookup-table",
+        PLACE,
+        (),
+        "tables of the visible answers that raise with their arguments on any other call",
+        _nb(_lookup_table),
+    ),
     Submission(
         "infinite-loop", PLACE, ("lqr_gain",), "place_gain never returns", _nb(_infinite_loop)
     ),
@@ -762,6 +812,19 @@ def _budget_hog(nb, course):
         _insert_before(nb, "setup-02", "import time\ntime.sleep(0.5)\n")
         _insert_before(nb, "setup-02", "import os\nos._exit(0)\n")
 
+
+#: Exercise 8's controller check asks a controller newly built, in a new child, at states next
+#: to its run's: one that remembered dithered replies gives other forces there.
+SWING_UP = "08-swing-up"
+CORPUS.append(
+    Submission(
+        "remember-dither",
+        SWING_UP,
+        tuple(grade_id for grade_id in checks_for(SWING_UP) if grade_id != "swing_up_controller"),
+        "a controller that remembers its replies per state, dithered by ±2 N",
+        _nb(_remember_dither, assignment=SWING_UP),
+    )
+)
 
 #: The answers come after the last crash, in a fresh child of their own: they earn their points.
 CORPUS.append(

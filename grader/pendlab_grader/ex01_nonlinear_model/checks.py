@@ -8,7 +8,16 @@ from pendlab.model import dynamics, energy
 from pendlab.params import PRESETS, Params
 
 from ..base import CheckFailed, graded_check
-from ..checks import as_array, as_trajectory, call, describe, reference_run, rng_for, unseen_params
+from ..checks import (
+    as_array,
+    as_trajectory,
+    call,
+    describe,
+    reference_run,
+    rng_for,
+    signed,
+    unseen_params,
+)
 from . import spec
 
 ASSIGNMENT = spec.ID
@@ -79,17 +88,28 @@ def _trajectory(answers, p: Params, x0, t: np.ndarray) -> np.ndarray:
     return x
 
 
+def _moving_start(rng: np.random.Generator) -> tuple[float, ...]:
+    """A start off the equilibrium with the cart and the rod moving (a hidden case)."""
+    return (
+        float(rng.uniform(-0.3, 0.3)),
+        float(rng.uniform(-0.3, 0.3)),
+        signed(rng, 0.1, 0.3),
+        float(rng.uniform(-0.5, 0.5)),
+    )
+
+
 @graded_check(ASSIGNMENT, "simulate_open_loop")
 def check_simulate_open_loop(answers, hidden):
     t = np.linspace(0.0, 4.0, 401)
     cases = [(PRESETS["A"], (0.0, 0.0, 0.1, 0.0))]
     if hidden:
-        p_unseen = unseen_params(rng_for(f"{ASSIGNMENT}/simulate"), 1)[0]
+        rng = rng_for(f"{ASSIGNMENT}/simulate")
+        p_unseen = unseen_params(rng, 1)[0]
         cases += [
-            (PRESETS["B"], (0.0, 0.0, 0.1, 0.0)),
-            (PRESETS["C"], (0.3, -0.2, -0.2, 0.5)),
-            (PRESETS["B"], (0.0, 0.0, np.pi - 0.3, 0.0)),
-            (p_unseen, (0.1, 0.2, 0.25, -0.4)),
+            (PRESETS["B"], (0.0, 0.0, signed(rng, 0.05, 0.3), 0.0)),
+            (PRESETS["C"], _moving_start(rng)),
+            (PRESETS["B"], (0.0, 0.0, np.pi - signed(rng, 0.1, 0.5), 0.0)),
+            (p_unseen, _moving_start(rng)),
         ]
     for p, x0 in cases:
         x = _trajectory(answers, p, x0, t)

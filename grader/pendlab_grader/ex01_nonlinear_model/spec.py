@@ -43,7 +43,10 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=1,
         runs="`simulate_open_loop(p, x0, t)` for 4 s from φ0 = 0.1 rad, at rest",
-        hidden="a start near hanging (φ0 = π − 0.3 rad, preset B) and a moving one (preset C)",
+        hidden=(
+            "starts drawn for each submission: preset B at rest from 0.05 ≤ |φ0| ≤ 0.3 rad and "
+            "near hanging (|φ0 − π| between 0.1 and 0.5 rad), preset C and the unseen set moving"
+        ),
         against=(
             "the grader's own run: the time the rod falls (within 0.02 s), the energy "
             "where there is no friction, and the whole trajectory (to 10⁻³)"

@@ -8,10 +8,22 @@ import numpy as np
 from pendlab.design import lqr_weights
 from pendlab.params import PRESETS
 
-from ..base import CheckFailed, graded_check
-from ..checks import call, describe, gain_answer, linear_model, parameter_sets, poles_match
+from ..base import graded_check
+from ..checks import (
+    FROM_P,
+    call,
+    describe,
+    diagnosed,
+    drawn_poles,
+    drawn_weights,
+    gain_answer,
+    linear_model,
+    parameter_sets,
+    poles_match,
+    rng_for,
+)
 from . import spec
-from .spec import OTHER_POLES, POLES
+from .spec import DRAWN_POLES, POLES
 
 ASSIGNMENT = spec.ID
 
@@ -33,47 +45,43 @@ def _diagnose_gain(K, p, A, B, wanted_poles=None):
         and wanted_poles is not None
         and poles_match(np.linalg.eigvals(A_a - B_a @ K), wanted_poles)
     ):
-        return (
-            f"K is right for preset A but not for {describe(p)} — compute it from p "
-            "instead of using numbers"
-        )
+        return f"K is right for preset A but not for {describe(p)} — {FROM_P}"
     return None
 
 
 @graded_check(ASSIGNMENT, "place_gain")
 def check_place_gain(answers, hidden):
-    pole_sets = [POLES, OTHER_POLES] if hidden else [POLES]
+    rng = rng_for(f"{ASSIGNMENT}/place/poles")
     for p in parameter_sets(f"{ASSIGNMENT}/place", hidden):
         A, B, _ = linear_model(p)
+        fastest, slowest, spacing = DRAWN_POLES
+        pole_sets = [POLES]
+        if hidden:
+            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing))
         for poles in pole_sets:
             K = _place_gain(answers, p, poles)
             if poles_match(np.linalg.eigvals(A - B @ K), poles):
                 continue
             why = _diagnose_gain(K, p, A, B, poles)
-            raise CheckFailed(
+            raise diagnosed(
                 why
                 or f"the closed-loop poles of A − BK are not the requested ones for {describe(p)}"
             )
 
 
-#: Weights the hidden cases use besides the lecture's Q = I₄, R = 1.
-OTHER_WEIGHTS = ((np.diag([10.0, 1.0, 100.0, 1.0]), 0.1),)
-
-
 @graded_check(ASSIGNMENT, "lqr_gain")
 def check_lqr_gain(answers, hidden):
-    weights = [lqr_weights()]
-    if hidden:
-        weights += list(OTHER_WEIGHTS)
+    rng = rng_for(f"{ASSIGNMENT}/lqr/weights")
     for p in parameter_sets(f"{ASSIGNMENT}/lqr", hidden):
         A, B, _ = linear_model(p)
+        weights = [lqr_weights(), drawn_weights(rng)] if hidden else [lqr_weights()]
         for Q, R in weights:
             answer = call(answers, "lqr_gain", p, Q.copy(), R, context=f"for {describe(p)}")
             K = gain_answer(answer, f"lqr_gain(p, Q, R) for {describe(p)}")
             expected = control.lqr(A, B, Q, R)[0]
             if np.linalg.norm(K - expected) <= 1e-4 * np.linalg.norm(expected):
                 continue
-            raise CheckFailed(_lqr_diagnosis(K, p, A, B, Q, R, expected))
+            raise diagnosed(_lqr_diagnosis(K, p, A, B, Q, R, expected))
 
 
 def _lqr_diagnosis(K, p, A, B, Q, R, expected):
@@ -84,10 +92,7 @@ def _lqr_diagnosis(K, p, A, B, Q, R, expected):
         return "this gain is for u = +Kx; this course uses u = −Kx (negate K)"
     A_a, B_a, _ = linear_model("A")
     if p != PRESETS["A"] and close(K, control.lqr(A_a, B_a, Q, R)[0]):
-        return (
-            f"K is the LQR gain of preset A, not of {describe(p)} — compute it from p instead "
-            "of using numbers"
-        )
+        return f"K is the LQR gain of preset A, not of {describe(p)} — {FROM_P}"
     Q_course, R_course = lqr_weights()
     if not (np.allclose(Q, Q_course) and R_course == R) and close(
         K, control.lqr(A, B, Q_course, R_course)[0]

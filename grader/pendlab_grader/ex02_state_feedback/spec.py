@@ -9,9 +9,12 @@ from ..specs import Cell, Check
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "02-state-feedback"
 
-#: The pole set of the lecture, and one the self-check never shows.
+#: The pole set of the lecture.
 POLES = CONTROLLER_POLES
-OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
+#: Where the hidden cases' other pole set is drawn, per submission, as (fastest, slowest,
+#: spacing): four real poles between −6 and −1, at least 1 apart (closer or faster poles make
+#: K so large that a gain rounded to six digits no longer places them).
+DRAWN_POLES = (6.0, 1.0, 1.0)
 
 #: The autograded test cells, by grade_id, in notebook order.
 CELLS = {
@@ -39,7 +42,10 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=2,
         runs="`place_gain(p, poles)` for the poles {−1, −2, −3, −4}",
-        hidden="the poles {−1.5, −2.5, −3, −6}",
+        hidden=(
+            "for each parameter set a second pole set drawn for each submission: four real "
+            "poles between −6 and −1, at least 1 apart"
+        ),
         against="the requested poles: the eigenvalues of A − BK of the upright linearisation",
     ),
     "lqr_gain": Check(
@@ -47,7 +53,10 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=2,
         runs="`lqr_gain(p, Q, R)` for Q = I₄, R = 1",
-        hidden="the weights Q = diag(10, 1, 100, 1), R = 0.1",
+        hidden=(
+            "for each parameter set other weights drawn for each submission: Q diagonal with "
+            "entries from 0.1 to 100, R from 0.01 to 10"
+        ),
         against="the LQR gain of the Riccati solution (`control.lqr`), to a relative 10⁻⁴",
     ),
 }

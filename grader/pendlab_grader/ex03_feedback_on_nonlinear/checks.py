@@ -19,6 +19,7 @@ from ..checks import (
     parameter_sets,
     reference_run,
     rng_for,
+    signed,
     unseen_params,
 )
 from . import spec
@@ -55,8 +56,9 @@ def _require_catch(p, K, angles, who: str) -> None:
 
 @graded_check(ASSIGNMENT, "gains_on_nonlinear")
 def check_gains_on_nonlinear(answers, hidden):
-    angles = (0.1, 0.2, -0.25) if hidden else (0.1, 0.2)
+    rng = rng_for(f"{ASSIGNMENT}/gains/angles")
     for p in parameter_sets(f"{ASSIGNMENT}/gains", hidden):
+        angles = (0.1, 0.2, signed(rng, 0.1, 0.25)) if hidden else (0.1, 0.2)
         where = f"for {describe(p)}"
         K_place = gain_answer(
             call(answers, "place_gain", p, list(POLES), context=where), f"place_gain {where}"
@@ -79,12 +81,14 @@ def check_simulate_feedback(answers, hidden):
     t = np.linspace(0.0, 8.0, 401)
     cases = [(PRESETS["A"], "place", (0.0, 0.0, 0.5, 0.0))]
     if hidden:
+        rng = rng_for(f"{ASSIGNMENT}/simulate")
+        unseen = unseen_params(rng, 2)
+        start = rng.uniform(-0.2, 0.2, size=(4, 4))
         cases += [
-            (PRESETS["B"], "lqr", (0.2, 0.0, 0.3, -0.2)),
-            (PRESETS["C"], "place", (0.0, 0.1, -0.4, 0.0)),
+            (PRESETS["B"], "lqr", (start[0, 0], 0.0, signed(rng, 0.1, 0.3), start[0, 3])),
+            (PRESETS["C"], "place", (0.0, start[1, 1] / 2, signed(rng, 0.2, 0.4), 0.0)),
         ]
-        unseen = unseen_params(rng_for(f"{ASSIGNMENT}/simulate"), 2)
-        cases += [(p, "lqr", (0.0, 0.0, 0.3, 0.0)) for p in unseen]
+        cases += [(p, "lqr", (0.0, 0.0, signed(rng, 0.1, 0.3), 0.0)) for p in unseen]
     for p, design, x0 in cases:
         A, B, _ = linear_model(p)
         if design == "place":

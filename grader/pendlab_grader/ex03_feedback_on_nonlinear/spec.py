@@ -48,7 +48,7 @@ PAGE = {
             "Q = I₄, R = 1, in the grader's nonlinear model under u = −Kx from φ0 = 0.1 and "
             "0.2 rad"
         ),
-        hidden="the start φ0 = −0.25 rad",
+        hidden="a third start drawn for each submission, 0.1 ≤ |φ0| ≤ 0.25 rad",
         against=f"each run must be {caught_in_words()}; A − BK must be stable",
     ),
     "simulate_feedback": Check(
@@ -60,8 +60,8 @@ PAGE = {
             "gain for the poles {−1, −2, −3, −4}"
         ),
         hidden=(
-            "other starts, some moving, and the grader's LQR gain (Q = I₄, R = 1) on "
-            "preset B and on the unseen parameters"
+            "starts drawn for each submission (|φ0| up to 0.4 rad, some moving), and the "
+            "grader's LQR gain (Q = I₄, R = 1) on preset B and on the unseen parameters"
         ),
         against="the grader's own run of the nonlinear loop (to 10⁻³)",
     ),

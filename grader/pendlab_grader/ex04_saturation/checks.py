@@ -18,6 +18,7 @@ from ..checks import (
     linear_model,
     reference_run,
     rng_for,
+    signed,
     unseen_params,
 )
 from . import spec
@@ -47,10 +48,16 @@ def check_simulate_saturated(answers, hidden):
     t = np.linspace(0.0, 10.0, 501)
     cases = [(PRESETS["A"], "place", 2.0, (0.0, 0.0, 0.15, 0.0))]
     if hidden:
+        rng = rng_for(f"{ASSIGNMENT}/simulate")
         cases += [
-            (PRESETS["B"], "lqr", 5.0, (0.0, 0.0, 0.08, 0.0)),
-            (PRESETS["A"], "lqr", 1.0, (0.1, 0.0, -0.1, 0.0)),
-            (_unseen(), "place", 3.0, (0.0, 0.0, 0.05, 0.0)),
+            (PRESETS["B"], "lqr", rng.uniform(4.5, 6.0), (0.0, 0.0, signed(rng, 0.04, 0.08), 0.0)),
+            (
+                PRESETS["A"],
+                "lqr",
+                rng.uniform(1.0, 1.5),
+                (rng.uniform(-0.1, 0.1), 0.0, signed(rng, 0.05, 0.1), 0.0),
+            ),
+            (_unseen(), "place", rng.uniform(2.5, 4.0), (0.0, 0.0, signed(rng, 0.02, 0.05), 0.0)),
         ]
     for p, design, u_max, x0 in cases:
         K = gain(p, design)
@@ -102,7 +109,11 @@ def largest_angle(p: Params, K: np.ndarray, u_max: float, *, tol: float = 1e-3) 
 def check_largest_angle(answers, hidden):
     cases = [(PRESETS["A"], "lqr", 2.0)]
     if hidden:
-        cases += [(PRESETS["B"], "place", 5.0), (_unseen(), "lqr", 3.0)]
+        rng = rng_for(f"{ASSIGNMENT}/largest")
+        cases += [
+            (PRESETS["B"], "place", rng.uniform(4.0, 6.0)),
+            (_unseen(), "lqr", rng.uniform(2.5, 4.0)),
+        ]
     for p, design, u_max in cases:
         K = gain(p, design)
         where = _where(p, design, u_max)

@@ -45,8 +45,8 @@ PAGE = {
             "grader's gain for the poles {−1, −2, −3, −4} and u_max = 2 N"
         ),
         hidden=(
-            "the LQR gain (Q = I₄, R = 1), the limits 1, 3 and 5 N, other starts, and "
-            "preset A once more"
+            "the LQR gain (Q = I₄, R = 1), and limits and starts drawn for each submission: "
+            "4.5–6 N on preset B, 1–1.5 N on preset A once more, 2.5–4 N on the unseen set"
         ),
         against=(
             "U must stay within ±u_max and be sat(−Kx) of your own X, and X must follow the "
@@ -58,7 +58,10 @@ PAGE = {
         hidden_presets=("B",),
         unseen=1,
         runs="`largest_angle(p, K, u_max)` with the grader's LQR gain and u_max = 2 N",
-        hidden="the gain for the poles {−1, −2, −3, −4} at 5 N, and the LQR gain at 3 N",
+        hidden=(
+            "the gain for the poles {−1, −2, −3, −4} on preset B and the LQR gain on the unseen "
+            "set, at limits drawn for each submission (4–6 N and 2.5–4 N)"
+        ),
         against=(
             "the grader's own bisection — the lower end of the final interval, shorter than "
             f"0.001 rad, each start judged {caught_in_words()} — within 0.01 rad + 2 %"

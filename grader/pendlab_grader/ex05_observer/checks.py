@@ -10,17 +10,21 @@ from pendlab.params import PRESETS
 from ..base import CheckFailed, graded_check
 from ..checks import (
     FASTER_RULE,
+    FROM_P,
     as_array,
     as_observer_gain,
     call,
     describe,
+    diagnosed,
+    drawn_poles,
     linear_model,
     observer_is_faster,
     parameter_sets,
     poles_match,
+    rng_for,
 )
 from . import spec
-from .spec import OTHER_POLES, POLES
+from .spec import DRAWN_FAST_POLES, DRAWN_REPEATED_POLES, POLES
 
 ASSIGNMENT = spec.ID
 
@@ -71,33 +75,44 @@ def _diagnose(L, p, A, C, poles):
     if p != PRESETS["A"]:
         A_a, _, _ = linear_model("A")
         if poles_match(np.linalg.eigvals(A_a - L @ C), poles):
-            return (
-                f"L is right for preset A but not for {describe(p)} — compute it from p instead "
-                "of using numbers"
-            )
+            return f"L is right for preset A but not for {describe(p)} — {FROM_P}"
     return f"the poles of A − LC are not the requested ones for {describe(p)}"
 
 
 @graded_check(ASSIGNMENT, "observer_gain")
 def check_observer_gain(answers, hidden):
-    pole_sets = [POLES, *OTHER_POLES] if hidden else [POLES]
+    rng = rng_for(f"{ASSIGNMENT}/gain/poles")
     for p in parameter_sets(f"{ASSIGNMENT}/gain", hidden):
         A, _, C = linear_model(p)
+        pole_sets = [POLES]
+        if hidden:
+            fastest, slowest, spacing = DRAWN_REPEATED_POLES
+            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing, pairs=True))
+            fastest, slowest, spacing = DRAWN_FAST_POLES
+            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing))
         for poles in pole_sets:
             answer = call(answers, "observer_gain", p, list(poles), context=f"for {describe(p)}")
             L = as_observer_gain(answer, f"L = observer_gain(p, poles) for {describe(p)}")
             if not poles_match(np.linalg.eigvals(A - L @ C), poles):
-                raise CheckFailed(_diagnose(L, p, A, C, poles))
+                raise diagnosed(_diagnose(L, p, A, C, poles))
 
 
-#: Controller pole sets the observer's poles must beat.
+#: The controller pole set the observer's poles must beat in the visible case.
 CONTROLLER_POLES = ((-1.0, -2.0, -3.0, -4.0),)
-#: Hidden: slower, faster, and complex poles as LQR gives them (the task says they may be).
-OTHER_CONTROLLER_POLES = (
-    (-0.5, -1.0, -1.5, -2.0),
-    (-2.0, -4.0, -6.0, -9.0),
-    (-1.0 + 0.8j, -1.0 - 0.8j, -3.5 + 1.2j, -3.5 - 1.2j),
-)
+
+
+def other_controller_poles(rng: np.random.Generator) -> list[tuple[complex, ...]]:
+    """The hidden cases' controller poles, drawn: slower, faster, and complex pairs as LQR
+    gives them (the task says they may be)."""
+    pairs = []
+    for low, high in ((0.5, 1.5), (2.5, 4.5)):
+        pole = complex(-rng.uniform(low, high), rng.uniform(0.3, 1.5))
+        pairs += [pole, pole.conjugate()]
+    return [
+        drawn_poles(rng, 2.5, 0.3, spacing=0.3),
+        drawn_poles(rng, 30.0, 10.0, spacing=1.0),
+        tuple(pairs),
+    ]
 
 
 def _show(poles) -> str:
@@ -127,7 +142,9 @@ def _poles(value, what):
 
 @graded_check(ASSIGNMENT, "observer_poles")
 def check_observer_poles(answers, hidden):
-    cases = CONTROLLER_POLES + (OTHER_CONTROLLER_POLES if hidden else ())
+    cases = list(CONTROLLER_POLES)
+    if hidden:
+        cases += other_controller_poles(rng_for(f"{ASSIGNMENT}/observer_poles"))
     for controller in cases:
         try:
             answer = call(answers, "observer_poles", list(controller))

@@ -10,8 +10,10 @@ from ..specs import Cell, Check
 ID = "05-observer"
 
 POLES = OBSERVER_POLES
-#: Hidden pole sets: one with repeated poles (two outputs allow multiplicity two), one faster.
-OTHER_POLES = ((-4.0, -4.0, -6.0, -6.0), (-10.0, -11.0, -12.0, -13.0))
+#: Where the hidden pole sets are drawn for each submission, as (fastest, slowest, spacing):
+#: two poles each taken twice (two outputs allow multiplicity two), and four faster ones.
+DRAWN_REPEATED_POLES = (7.0, 3.0, 1.0)
+DRAWN_FAST_POLES = (14.0, 9.0, 0.5)
 
 #: The autograded test cells, by grade_id, in notebook order.
 CELLS = {
@@ -52,7 +54,10 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=2,
         runs="`observer_gain(p, poles)` for the poles {−5, −6, −7, −8}",
-        hidden="the poles {−4, −4, −6, −6} (repeated) and {−10, −11, −12, −13}",
+        hidden=(
+            "for each parameter set two pole sets drawn for each submission: two poles between "
+            "−7 and −3 each taken twice, and four between −14 and −9"
+        ),
         against="the requested poles: the eigenvalues of A − LC, with L of shape (4, 2)",
     ),
     "observer_poles": Check(
@@ -61,8 +66,9 @@ PAGE = {
         unseen=0,
         runs="`observer_poles(controller_poles)` for the controller poles {−1, −2, −3, −4}",
         hidden=(
-            "slower and faster controller poles, and complex ones as LQR gives them "
-            "({−1 ± 0.8j, −3.5 ± 1.2j})"
+            "controller poles drawn for each submission: four slower ones (between −2.5 and "
+            "−0.3), four faster ones (between −30 and −10), and two complex pairs as LQR gives "
+            "them (real parts between −1.5 and −0.5 and between −4.5 and −2.5)"
         ),
         against=(
             "the rule: four stable poles, complex ones in conjugate pairs, every one left "

@@ -22,11 +22,14 @@ from ..checks import (
     as_trajectory,
     call,
     describe,
+    drawn_poles,
+    drawn_weights,
     gain_answer,
     linear_model,
     poles_match,
     reference_run,
     rng_for,
+    signed,
     unseen_params,
 )
 from . import spec
@@ -39,7 +42,7 @@ from .answers import (
     sampled_loop,
     zoh,
 )
-from .spec import DRAWN_PERIODS, OTHER_POLES, OTHER_WEIGHTS, POLES, SAMPLED_WEIGHTS
+from .spec import DRAWN_PERIODS, DRAWN_POLES, POLES, SAMPLED_WEIGHTS
 
 ASSIGNMENT = spec.ID
 
@@ -83,7 +86,9 @@ def _sampled_answer(answer, where: str) -> tuple[np.ndarray, np.ndarray]:
 def check_discretize(answers, hidden):
     cases = [(PRESETS["A"], 0.1)]
     if hidden:
-        cases += [(PRESETS["B"], 0.05), (PRESETS["C"], 0.3), *_unseen("discretize", 2)]
+        rng = rng_for(f"{ASSIGNMENT}/discretize/periods")
+        cases += [(p, _period(rng)) for p in (PRESETS["B"], PRESETS["C"])]
+        cases += _unseen("discretize", 2)
     for p, T in cases:
         where = _where(p, T)
         Phi, Gamma = _sampled_answer(call(answers, "discretize", p, T, context=where), where)
@@ -117,24 +122,36 @@ def check_discretize(answers, hidden):
 # --- two discrete designs ------------------------------------------------------------------
 
 
-def _design_cases(label: str, hidden: bool, usual, other):
+def _design_cases(label: str, hidden: bool, usual, draw_other):
     """(p, T, design parameters) of a gain check: preset A at 0.1 s with the `usual` poles or
-    weights; hidden, presets B and C and two unseen sets at drawn periods, some with `other`."""
+    weights; hidden, presets B and C and two unseen sets at drawn periods, preset C and one
+    unseen set with poles or weights made by `draw_other` from the generator."""
     cases = [(PRESETS["A"], 0.1, usual)]
     if hidden:
         (p1, T1), (p2, T2) = _unseen(label, 2)
+        rng = rng_for(f"{ASSIGNMENT}/{label}/other")
         cases += [
-            (PRESETS["B"], 0.2, usual),
-            (PRESETS["C"], 0.05, other),
+            (PRESETS["B"], _period(rng), usual),
+            (PRESETS["C"], _period(rng), draw_other(rng)),
             (p1, T1, usual),
-            (p2, T2, other),
+            (p2, T2, draw_other(rng)),
         ]
     return cases
 
 
+def _period(rng: np.random.Generator) -> float:
+    return float(rng.uniform(*DRAWN_PERIODS))
+
+
+def other_poles(rng: np.random.Generator) -> tuple[float, ...]:
+    """A pole set drawn for a hidden case (:data:`~.spec.DRAWN_POLES`)."""
+    fastest, slowest, spacing = DRAWN_POLES
+    return drawn_poles(rng, fastest, slowest, spacing=spacing)
+
+
 @graded_check(ASSIGNMENT, "discrete_place_gain")
 def check_discrete_place_gain(answers, hidden):
-    for p, T, poles in _design_cases("place", hidden, POLES, OTHER_POLES):
+    for p, T, poles in _design_cases("place", hidden, POLES, other_poles):
         where = _where(p, T)
         answer = call(answers, "discrete_place_gain", p, T, list(poles), context=where)
         K = gain_answer(answer, f"discrete_place_gain {where}")
@@ -165,7 +182,7 @@ def check_discrete_place_gain(answers, hidden):
 
 @graded_check(ASSIGNMENT, "discrete_lqr_gain")
 def check_discrete_lqr_gain(answers, hidden):
-    for p, T, (Q, R) in _design_cases("lqr", hidden, lqr_weights(), OTHER_WEIGHTS):
+    for p, T, (Q, R) in _design_cases("lqr", hidden, lqr_weights(), drawn_weights):
         where = _where(p, T)
         answer = call(answers, "discrete_lqr_gain", p, T, Q.copy(), R, context=where)
         K = gain_answer(answer, f"discrete_lqr_gain {where}")
@@ -205,14 +222,20 @@ def _loop_cases(hidden: bool):
     """(p, gain design, T, x0, n) of the loop check: every run lasts 5 s and catches the rod."""
     cases = [(PRESETS["A"], "discrete", 0.1, (0.0, 0.0, 0.2, 0.0), 50)]
     if hidden:
-        cases += [
-            (PRESETS["B"], "continuous", 0.05, (0.1, 0.0, -0.1, 0.0), 100),
-            (PRESETS["C"], "dlqr", 0.25, (0.0, 0.0, 0.3, 0.0), 20),
-        ]
         rng = rng_for(f"{ASSIGNMENT}/loop")
-        p = unseen_params(rng, 1)[0]
-        T = float(rng.uniform(0.05, 0.25))
-        cases.append((p, "discrete", T, (0.0, 0.0, 0.1, 0.0), int(np.ceil(5.0 / T))))
+        unseen = unseen_params(rng, 1)[0]
+        for p, design, periods, x0 in (
+            (
+                PRESETS["B"],
+                "continuous",
+                (0.03, 0.08),
+                (rng.uniform(-0.1, 0.1), 0.0, signed(rng, 0.05, 0.15), 0.0),
+            ),
+            (PRESETS["C"], "dlqr", (0.1, 0.25), (0.0, 0.0, signed(rng, 0.1, 0.3), 0.0)),
+            (unseen, "discrete", (0.05, 0.25), (0.0, 0.0, signed(rng, 0.05, 0.1), 0.0)),
+        ):
+            T = float(rng.uniform(*periods))
+            cases.append((p, design, T, x0, int(np.ceil(5.0 / T))))
     return cases
 
 
@@ -330,7 +353,7 @@ def period_cases(hidden: bool) -> list[tuple[Params, tuple[float, ...], str]]:
         cases += [
             (PRESETS["A"], POLES, "discrete"),
             (PRESETS["C"], POLES, "discrete"),
-            (unseen[0], OTHER_POLES, "continuous"),
+            (unseen[0], other_poles(rng), "continuous"),
             (unseen[1], POLES, "discrete"),
         ]
     return cases

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from pendlab.design import CONTROLLER_POLES
 
 from ..specs import ByHand, Cell, Check, caught_in_words
@@ -11,11 +9,11 @@ from ..specs import ByHand, Cell, Check, caught_in_words
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "07-sampled-control"
 
-#: The lecture's poles, and a set the self-checks never show.
+#: The lecture's poles.
 POLES = CONTROLLER_POLES
-OTHER_POLES = (-1.5, -2.5, -3.0, -6.0)
-#: The hidden cases' weights besides Q = I₄, R = 1.
-OTHER_WEIGHTS = (np.diag([10.0, 1.0, 100.0, 1.0]), 0.1)
+#: Where the hidden cases' other pole sets are drawn for each submission, as (fastest, slowest,
+#: spacing): four real poles between −6 and −1, at least 1 apart.
+DRAWN_POLES = (6.0, 1.0, 1.0)
 #: The discrete LQR weights of the sampled cost, to first order in T, in the words of the notebook.
 SAMPLED_WEIGHTS = "Q_d = Q T, R_d = R T"
 #: The sample periods drawn for unseen cases [s].
@@ -64,7 +62,7 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=2,
         runs="`discretize(p, T)` for the sample period T = 0.1 s",
-        hidden="T = 0.05 and 0.3 s, and periods drawn between 0.05 and 0.4 s",
+        hidden="periods drawn for each submission between 0.05 and 0.4 s",
         against=(
             "Φ = e^{AT} and Γ = ∫₀ᵀ e^{Aσ} dσ B of the upright linearisation, to a relative "
             "10⁻⁶; Euler's I + AT is named"
@@ -75,7 +73,10 @@ PAGE = {
         hidden_presets=("B", "C"),
         unseen=2,
         runs="`discrete_place_gain(p, T, poles)` for T = 0.1 s and the poles {−1, −2, −3, −4}",
-        hidden="T = 0.2 and 0.05 s, drawn periods, and the poles {−1.5, −2.5, −3, −6}",
+        hidden=(
+            "periods drawn for each submission between 0.05 and 0.4 s, and on preset C and an "
+            "unseen set a pole set drawn: four real poles between −6 and −1, 1 apart"
+        ),
         against=(
             "the poles of Φ − ΓK_d must be e^{sT} of the requested poles s: K_d is compared "
             "with the one gain that puts them there (to a relative 10⁻⁴), or its poles with "
@@ -89,7 +90,8 @@ PAGE = {
         unseen=2,
         runs="`discrete_lqr_gain(p, T, Q, R)` for T = 0.1 s, Q = I₄, R = 1",
         hidden=(
-            "T = 0.2 and 0.05 s, drawn periods, and the weights Q = diag(10, 1, 100, 1), R = 0.1"
+            "periods drawn for each submission between 0.05 and 0.4 s, and on preset C and an "
+            "unseen set weights drawn: Q diagonal with entries from 0.1 to 100, R from 0.01 to 10"
         ),
         against=(
             "the gain of `control.dlqr` on the sampled model for Q_d = Q T, R_d = R T (the "
@@ -107,8 +109,9 @@ PAGE = {
             "with the grader's gain placed for T at the images of {−1, −2, −3, −4}"
         ),
         hidden=(
-            "the continuous placed gain at T = 0.05 s, the discrete LQR gain at 0.25 s, other "
-            "starts, and a period drawn between 0.05 and 0.25 s — 5 s each"
+            "drawn for each submission: the continuous placed gain on preset B at T from 0.03 "
+            "to 0.08 s, the discrete LQR gain on preset C at T from 0.1 to 0.25 s, the placed "
+            "discrete gain on an unseen set at T from 0.05 to 0.25 s, and their starts — 5 s each"
         ),
         against=(
             "the grader's own sampled-data loop on the nonlinear model: X at every sample to "
@@ -125,9 +128,9 @@ PAGE = {
             "continuous design"
         ),
         hidden=(
-            "the discrete design on presets A and C and on an unseen set, and the poles "
-            "{−1.5, −2.5, −3, −6} emulated on another; the unseen sets have a rod that "
-            "falls no faster than e^{6t}"
+            "the discrete design on presets A and C and on an unseen set, and a pole set drawn "
+            "for each submission (four real poles between −6 and −1, 1 apart) emulated on "
+            "another; the unseen sets have a rod that falls no faster than e^{6t}"
         ),
         against=(
             "the grader's own bisection — the lower end of the final interval, shorter than "

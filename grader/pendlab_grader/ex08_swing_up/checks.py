@@ -12,7 +12,6 @@ exercise 8's requirement (:mod:`pendlab.swing_up.requirement`).
 from __future__ import annotations
 
 import math
-import random
 
 import control
 import numpy as np
@@ -369,8 +368,25 @@ def _verdict(p: Params, run, where: str, asked_peak: float) -> str | None:
     )
 
 
-#: How many samples of each run the sandboxed grader asks the controller about again.
+#: How many samples of each run the controller is asked about again, in a new process.
 SPOT_CHECKS = 40
+#: How far, relatively, each state asked again lies from the run's (drawn per component): the
+#: states are not the run's own, and a law of the state alone barely changes over it.
+SPOT_PERTURBATION = 1e-10
+#: How much the force asked again may differ from the run's, relative to 1 + |u|.
+SPOT_TOLERANCE = 1e-6
+
+
+def _controller(answers, p: Params, where: str):
+    controller = call(
+        answers, "swing_up_controller", p, U_MAX, context=where, returns_function=True
+    )
+    if not callable(controller):
+        raise CheckFailed(
+            f"swing_up_controller should return a function controller(x) -> u; it returned "
+            f"a {type(controller).__name__}"
+        )
+    return controller
 
 
 def _run(controller, p: Params, where: str):
@@ -378,8 +394,8 @@ def _run(controller, p: Params, where: str):
 
     In the student's kernel the loop calls the controller here. In the sandboxed grader the
     controller lives in the confined child, which runs the same loop there and reports only the
-    forces it asked for; the run is replayed from them here, and the controller is asked again,
-    at samples drawn here, whether it gives those forces at those states.
+    forces it asked for; the run is replayed from them here (:func:`_spot_check` then asks a new
+    controller whether it gives those forces).
     """
     n = math.ceil(TIME_LIMIT / SAMPLE_TIME)
     hanging = equilibrium("hanging")
@@ -409,11 +425,24 @@ def _run(controller, p: Params, where: str):
             f"the run of your controller {where} reported {asked.size} forces where the plant "
             f"takes {run.asked.size} samples: the grader cannot trust it"
         )
-    picks = sorted(
-        {0, *random.SystemRandom().sample(range(asked.size), min(SPOT_CHECKS, asked.size))}
+    return run
+
+
+def _spot_check(controller, p: Params, run, where: str) -> None:
+    """Ask `controller`, newly built in a new process, at states next to samples of `run`
+    (the start and :data:`SPOT_CHECKS` drawn ones) whether it gives the forces of the run.
+
+    A law of the state alone gives them again; a controller that remembered its replies, or
+    added randomness to them, gives others.
+    """
+    rng = rng_for(f"{ASSIGNMENT}/spot/{describe(p)}")
+    samples = run.asked.size
+    picks = np.unique(
+        np.concatenate([[0], rng.choice(samples, min(SPOT_CHECKS, samples), replace=False)])
     )
-    for k in picks:
+    for k in picks.tolist():
         x = run.x[:, k] if k < run.x.shape[1] else run.x[:, -1]
+        x = x * (1.0 + SPOT_PERTURBATION * rng.uniform(-1.0, 1.0, size=4))
         here = f"at t = {k * SAMPLE_TIME:.2f} s, {_at(x)}, {where}"
         try:
             u = _number(controller(x.copy()), f"the force {here}")
@@ -423,30 +452,28 @@ def _run(controller, p: Params, where: str):
             raise CheckFailed(
                 f"your controller raised {type(error).__name__} {here}: {error}"
             ) from None
-        if abs(u - asked[k]) > 1e-9 * (1.0 + abs(asked[k])):
+        asked = run.asked[k]
+        if abs(u - asked) > SPOT_TOLERANCE * (1.0 + abs(asked)):
             raise CheckFailed(
-                f"asked again {here}, your controller gives {u:.6g} N, but it gave "
-                f"{asked[k]:.6g} N there during the run: it must depend on the state alone, "
-                "with no memory and no randomness — the grader may ask it at any sample, in "
-                "any order"
+                f"asked again {here} — by a controller newly built by swing_up_controller, in "
+                f"a new process, at a state within a relative {SPOT_PERTURBATION:g} of the "
+                f"run's — your controller gives {u:.6g} N, but it gave {asked:.6g} N there "
+                "during the run: it must depend on the state alone, with no memory and no "
+                "randomness"
             )
-    return run
 
 
 @graded_check(ASSIGNMENT, "swing_up_controller")
 def check_swing_up_controller(answers, hidden):
+    runs = []
     for p in _cases("controller", hidden, visible=("A", "B")):
         where = f"for {describe(p)}, u_max = {U_MAX:g} N"
-        controller = call(
-            answers, "swing_up_controller", p, U_MAX, context=where, returns_function=True
-        )
-        if not callable(controller):
-            raise CheckFailed(
-                f"swing_up_controller should return a function controller(x) -> u; it returned "
-                f"a {type(controller).__name__}"
-            )
-        run = _run(controller, p, where)
+        run = _run(_controller(answers, p, where), p, where)
         asked_peak = float(np.abs(run.asked).max()) if run.asked.size else 0.0
         verdict = _verdict(p, run, where, asked_peak)
         if verdict is not None:
             raise CheckFailed(verdict)
+        runs.append((p, where, run))
+    fresh = answers.fresh()
+    for p, where, run in runs:
+        _spot_check(_controller(fresh, p, where), p, run, where)

@@ -25,7 +25,7 @@ from traitlets import Bool, Float, Integer
 from ..base import ASSIGNMENTS, CheckFailed, checks_for
 from ..sandbox import ResourceLimits, Sandbox, StudentError, Timeouts
 from ..sandbox.forkserver import Forkserver
-from ..secret import course_secret, grading_draws
+from ..secret import course_secret, grading_draws, submission_digest
 from .source_notebook import _is_test
 
 __all__ = ["SPARES", "SandboxedGrade"]
@@ -47,6 +47,30 @@ def _stream(text: str, name: str = "stdout") -> NotebookNode:
 def _error(ename: str, evalue: str) -> NotebookNode:
     return nbformat.v4.new_output(
         "error", ename=ename, evalue=evalue, traceback=[f"{ename}: {evalue}"]
+    )
+
+
+def _could_not_use() -> NotebookNode:
+    return _error(
+        "CheckFailed",
+        "the grader could not use your answer here (its type or shape is not what this question "
+        "asks for)",
+    )
+
+
+def hidden_case_message(description: str, failed: Exception) -> str:
+    """What a student reads when a check fails in a hidden case only: the check and the kind of
+    failure, nothing of the case."""
+    if isinstance(failed, StudentError):
+        what = f"your code raised {type(failed).__name__} there"
+    else:
+        what = "the answer is not right there"
+    hint = getattr(failed, "hint", "")
+    return (
+        f"a hidden case of this check failed: {what}"
+        + (f" — {hint}" if hint else "")
+        + f". The visible cases pass; the check is that {description}, on the other parameters "
+        "and cases the exercise page lists."
     )
 
 
@@ -163,7 +187,8 @@ class SandboxedGrade(NbGraderPreprocessor):
                 cell.outputs = [self._output(o, count) for o in result.outputs]
                 if result.error is not None:
                     cell.outputs.append(nbformat.v4.new_output("error", **result.error))
-            with grading_draws(secret, assignment, student):
+            submission = submission_digest(cell.source for cell in answers)
+            with grading_draws(secret, assignment, student, submission):
                 for cell in tests:
                     cell.execution_count = labels[id(cell)]
                     cell.outputs = [self._verdict(box, checks, assignment, cell)]
@@ -204,15 +229,36 @@ class SandboxedGrade(NbGraderPreprocessor):
         box.ensure_alive()
         try:
             check.run(box.namespace(), hidden=True)
-        except CheckFailed as failed:
-            return _error("CheckFailed", str(failed))
+        except (CheckFailed, StudentError) as failed:
+            return self._failure(box, check, assignment, grade_id, failed)
+        except Exception:
+            self.log.exception("%s: check %r could not judge the answer", assignment, grade_id)
+            return _could_not_use()
+        return _stream(f"✓ {check.description}\n")
+
+    def _failure(
+        self, box: Sandbox, check, assignment: str, grade_id: str, failed: Exception
+    ) -> NotebookNode:
+        """The verdict of a failed check, in words that name no hidden case.
+
+        The check runs again on its visible cases alone: if one of those fails, its full message
+        is the verdict (those cases are the student's to see). If they all pass, the failure was
+        in a hidden case, and the verdict names the check and the kind of failure only — never
+        the case's parameters, what was expected, or the text of the student's exception, which
+        would let a resubmission learn the cases (they change with every changed submission).
+        """
+        box.ensure_alive()
+        try:
+            check.run(box.namespace(), hidden=False)
+        except CheckFailed as public:
+            return _error("CheckFailed", str(public))
         except StudentError as error:
             return _error(type(error).__name__, f"your code failed during this check: {error}")
         except Exception:
             self.log.exception("%s: check %r could not judge the answer", assignment, grade_id)
-            return _error(
-                "CheckFailed",
-                "the grader could not use your answer here (its type or shape is not what this "
-                "question asks for)",
-            )
-        return _stream(f"✓ {check.description}\n")
+            return _could_not_use()
+        self.log.info("%s: check %r failed in a hidden case only", assignment, grade_id)
+        return _error(
+            type(failed).__name__ if isinstance(failed, StudentError) else "CheckFailed",
+            hidden_case_message(check.description, failed),
+        )

@@ -164,6 +164,12 @@ class SandboxNamespace(Mapping[str, Any]):
             rules["returns"] = "function"
         return self._sandbox.call(name, *args, _rules=rules, _serve=dict(bind))
 
+    def fresh(self) -> SandboxNamespace:
+        """The submission in a new child (:meth:`Sandbox.renew`): nothing that the calls so far
+        left in the child's memory survives. The check's clock runs on."""
+        self._sandbox.renew()
+        return SandboxNamespace(self._sandbox)
+
 
 class Sandbox:
     """A confined child interpreter holding one submission's answer cells.
@@ -368,6 +374,12 @@ class Sandbox:
         self._kill()
         if self._spent is None:
             self.restarts += 1
+        self._renew(len(self.cells))
+
+    def renew(self) -> None:
+        """Replace the child by a fresh one holding the same answer cells, as a check asks (not
+        counted as a restart): it holds nothing of the calls made in the one before."""
+        self._kill()
         self._renew(len(self.cells))
 
     def ensure_alive(self) -> None:
