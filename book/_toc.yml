@@ -27,6 +27,8 @@ parts:
           - file: exercises/06-output-feedback
           - file: exercises/07-sampled-control
           - file: exercises/08-swing-up
+  - caption: Instructors' guide
+    chapters:
       - file: instructors
   - caption: Appendices
     chapters:
