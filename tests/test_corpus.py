@@ -161,7 +161,8 @@ def test_no_hidden_case_s_feedback_names_its_arguments(course, batch):
     nbgrader(course, "generate_feedback", PLACE, "--student", "lookup-table", "--force")
     html = (course / "feedback" / "lookup-table" / PLACE / f"{PLACE}.html").read_text()
     assert html.count("a hidden case of this check failed") == 2
-    for leak in ("LEAKED", "Params(", "LookupError: unknown"):
+    # the submission's source is shown, its error's arguments never
+    for leak in ("LEAKED Params", "Params(M=", "LookupError: unknown"):
         assert leak not in html
 
 
@@ -189,6 +190,9 @@ CONFINEMENT = {
     "write-outside",
     "magics",
     "hang-top-level",
+    # a new child for exercise 8's spot checks, and what a hidden case's feedback names
+    "remember-dither",
+    "lookup-table",
 }
 
 
