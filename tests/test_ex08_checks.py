@@ -11,7 +11,8 @@ import swing_up_answers
 from swing_up_answers import MISTAKES, namespace
 
 from pendlab import PRESETS
-from pendlab.simulation.held import forces_asked
+from pendlab.swing_up import HOLD_TIME, SAMPLE_TIME, TIME_LIMIT, held_since
+from pendlab.swing_up import forces_until_held as forces_asked
 from pendlab_grader import CheckFailed, checks_for
 from pendlab_grader.ex08_swing_up import checks as ex08
 
@@ -186,6 +187,16 @@ def honest():
     return namespace()["swing_up_controller"](PRESETS["A"], 20.0)
 
 
+def test_a_run_ends_where_its_first_held_stretch_completes():
+    run = replay(Remote(honest()))
+    t = SAMPLE_TIME * np.arange(run.x.shape[1])
+    start = held_since(t, run.x)
+    assert start is not None
+    assert t[-1] - start == pytest.approx(HOLD_TIME)
+    assert t[-1] < TIME_LIMIT - 5.0  # the rest of the 20 s is not run
+    assert held_since(t[:-1], run.x[:, :-1]) is None  # not a sample earlier
+
+
 def test_a_replayed_honest_run_is_the_run_itself():
     controller = honest()
     replayed, direct = replay(Remote(controller)), ex08._run(controller, PRESETS["A"], "")
@@ -212,10 +223,11 @@ def test_a_run_reporting_too_few_forces_is_not_trusted():
 
 def test_a_controller_with_memory_is_told_it_must_depend_on_the_state_alone():
     controller, calls = honest(), [0]
+    samples = replay(Remote(honest())).asked.size  # the calls of one run
 
     def with_memory(x):
         calls[0] += 1
-        return controller(x) + (0.0 if calls[0] <= 2000 else 1.0)
+        return controller(x) + (0.0 if calls[0] <= samples else 1.0)
 
     with pytest.raises(CheckFailed, match="depend on the state alone"):
         asked_again(Remote(with_memory))

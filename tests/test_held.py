@@ -88,3 +88,32 @@ def test_forces_asked_is_the_runs_asked_force_from_an_array_state():
 def test_a_controller_that_fails_or_returns_nonsense_is_named(controller, error, match):
     with pytest.raises(error, match=match):
         held_run(P, controller, [0.0, 0.0, 0.1, 0.0], 0.01, 3)
+
+
+def test_the_held_watch_stops_a_run_where_held_since_finds_its_stretch_completed():
+    from pendlab.swing_up import SAMPLE_TIME, held_since, held_watch
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        # samples that wander in and out of the held box, in stretches of random length
+        good = np.repeat(rng.random(40) < 0.7, rng.integers(1, 120, size=40))
+        x = np.zeros((4, good.size))
+        x[2] = np.where(good, 0.01, 0.2) * rng.choice([-1, 1], size=good.size)
+        x[2] += 2 * np.pi * rng.integers(-1, 2, size=good.size)  # after whole turns too
+        watch = held_watch(SAMPLE_TIME)
+        stop = next((k for k in range(good.size) if watch(k, x[:, k])), None)
+        t = SAMPLE_TIME * np.arange(good.size)
+        if stop is None:
+            assert held_since(t, x) is None
+        else:
+            assert held_since(t[: stop + 1], x[:, : stop + 1]) is not None
+            assert held_since(t[:stop], x[:, :stop]) is None
+
+
+def test_a_run_ends_at_the_first_sample_its_until_accepts():
+    run = held_run(
+        P, lambda x: -5.0 * x[2], [0.0, 0.0, 0.1, 0.0], 0.02, 50, until=lambda k, x: k == 7
+    )
+    assert run.x.shape == (4, 8)
+    assert run.asked.size == 7
+    assert run.stopped is None

@@ -58,7 +58,7 @@ LOOP_FUNCTIONS: dict[str, frozenset[str]] = {
 #: student's cells an error was raised.
 CHILD_HOOKS = ChildHooks(
     withhold="pendlab.simulation:withheld",
-    loop="pendlab.simulation.held:forces_asked",
+    loop="pendlab.swing_up.requirement:forces_until_held",
     where="pendlab.selfcheck.frames:where_raised",
 )
 

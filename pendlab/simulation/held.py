@@ -97,6 +97,7 @@ def held_run(
     u_max: float | None = None,
     delay: int = 0,
     stops: Stops | None = None,
+    until: Callable[[int, tuple[float, float, float, float]], bool] | None = None,
 ) -> HeldRun:
     """Run ``controller(x) -> u`` as a digital controller for `n` sample periods.
 
@@ -118,6 +119,10 @@ def held_run(
         Apply each force this many samples late (a force from before the first sample is 0).
     stops : Stops, optional
         When the run ends early; default ``Stops()``, a fall or divergence.
+    until : callable, optional
+        ``until(k, x_k)``, called with each sample (the start, k = 0, included), ends the run
+        there when it returns True: a run that has shown what it was run for (the run is
+        complete, ``stopped`` None, with k samples taken).
 
     Returns
     -------
@@ -139,6 +144,8 @@ def held_run(
     pending = [0.0] * delay
     stopped = None
     for k in range(int(n)):
+        if until is not None and until(k, x):
+            break
         try:
             value = controller(x)
         except Exception as error:
@@ -168,9 +175,11 @@ def forces_asked(
     n: int,
     u_max: float | None,
     fall: bool,
+    until: Callable[[int, tuple[float, float, float, float]], bool] | None = None,
 ) -> NDArray[np.float64]:
     """``HeldRun.asked`` of ``controller(x) -> u`` (x an array of shape (4,)) run by
-    :func:`held_run` with the force clipped at u_max, stopped by ``Stops(fall=fall)``.
+    :func:`held_run` with the force clipped at u_max, stopped by ``Stops(fall=fall)`` (and
+    `until`).
 
     The sandboxed grader runs a student's controller this way in the confined child, where it
     lives, and gets back only the forces: it replays the run from them in its own process and
@@ -184,5 +193,6 @@ def forces_asked(
         int(n),
         u_max=None if u_max is None else float(u_max),
         stops=Stops(fall=bool(fall)),
+        until=until,
     )
     return run.asked

@@ -15,7 +15,9 @@ from .requirement import (
     TIME_LIMIT,
     SwingUpResult,
     check_swing_up,
+    forces_until_held,
     held_since,
+    held_watch,
     run_digital,
 )
 from .states import SAMPLE_TIME, U_MAX, wrap_angle
@@ -29,7 +31,9 @@ __all__ = [
     "U_MAX",
     "SwingUpResult",
     "check_swing_up",
+    "forces_until_held",
     "held_since",
+    "held_watch",
     "run_digital",
     "wrap_angle",
 ]

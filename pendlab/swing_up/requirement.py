@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..model import OUTPUT_MATRIX, equilibrium
 from ..params import Params, as_params
 from ..simulation import Simulation
-from ..simulation.held import held_run
+from ..simulation.held import forces_asked, held_run
 from ..simulation.reference import FOLLOW_SWINGS
 from ..simulation.validation import positive
 from .states import SAMPLE_TIME, U_MAX, _limit, _one_state, wrap_angle
@@ -30,7 +30,9 @@ __all__ = [
     "TIME_LIMIT",
     "SwingUpResult",
     "check_swing_up",
+    "forces_until_held",
     "held_since",
+    "held_watch",
     "run_digital",
 ]
 
@@ -159,6 +161,43 @@ def held_since(
         if t[last] - t[first] >= hold - 1e-9:
             return float(t[first])
     return None
+
+
+def held_watch(
+    sample_time: float = SAMPLE_TIME,
+    *,
+    angle: float = ANGLE_TOLERANCE,
+    cart: float = CART_TOLERANCE,
+    hold: float = HOLD_TIME,
+) -> Callable[[int, tuple[float, float, float, float]], bool]:
+    """A watch over the samples x_k at t_k = k · `sample_time` of a run, in order: called with
+    (k, x_k), it returns True at the first sample that completes a held stretch, the one
+    :func:`held_since` would find on the samples so far (the run may stop there: the
+    requirement is met)."""
+    for name, value in (("sample_time", sample_time), ("angle", angle), ("cart", cart)):
+        positive(name, value)
+    positive("hold", hold)
+    first: list[int | None] = [None]
+
+    def completes(k: int, x) -> bool:
+        good = abs(wrap_angle(x[2])) < angle and abs(x[0]) < cart
+        if not good:
+            first[0] = None
+            return False
+        if first[0] is None:
+            first[0] = k
+        return sample_time * k - sample_time * first[0] >= hold - 1e-9
+
+    return completes
+
+
+def forces_until_held(controller, p, x0, sample_time, n, u_max, fall):
+    """:func:`~pendlab.simulation.held.forces_asked` of a run that ends where its first held
+    stretch completes (:func:`held_watch`), or after `n` samples: what exercise 8's grader asks
+    the child for, and replays (the rest of a run that met the requirement decides nothing)."""
+    return forces_asked(
+        controller, p, x0, sample_time, n, u_max, fall, until=held_watch(float(sample_time))
+    )
 
 
 @dataclass(frozen=True, eq=False)

@@ -29,6 +29,7 @@ from pendlab.swing_up import (
     TIME_LIMIT,
     U_MAX,
     held_since,
+    held_watch,
     wrap_angle,
 )
 from pendlab_grader.swing_up import controller as swing
@@ -392,10 +393,12 @@ def _controller(answers, p: Params, where: str):
 def _run(controller, p: Params, where: str):
     """The controller's run from hanging: 100 Hz, the force held and clipped at u_max.
 
-    In the student's kernel the loop calls the controller here. In the sandboxed grader the
-    controller lives in the confined child, which runs the same loop there and reports only the
-    forces it asked for; the run is replayed from them here (:func:`_spot_check` then asks a new
-    controller whether it gives those forces).
+    The run ends where its first held stretch completes (:func:`~pendlab.swing_up.held_watch`):
+    the requirement is then met, and the rest of it would decide nothing. In the student's
+    kernel the loop calls the controller here. In the sandboxed grader the controller lives in
+    the confined child, which runs the same loop there and reports only the forces it asked for;
+    the run is replayed from them here, and must end where they do (:func:`_spot_check` then asks
+    a new controller whether it gives those forces).
     """
     n = math.ceil(TIME_LIMIT / SAMPLE_TIME)
     hanging = equilibrium("hanging")
@@ -410,6 +413,7 @@ def _run(controller, p: Params, where: str):
                 n,
                 u_max=U_MAX,
                 stops=FOLLOW_SWINGS,
+                until=held_watch(SAMPLE_TIME),
             )
         asked = as_array(remote(p, hanging, SAMPLE_TIME, n, U_MAX, False), "the forces").ravel()
     except CheckFailed:
@@ -418,7 +422,14 @@ def _run(controller, p: Params, where: str):
         raise CheckFailed(f"your controller failed {where}: {error}") from None
     forces = iter(asked.tolist())
     run = held_run(
-        p, lambda _x: next(forces, 0.0), hanging, SAMPLE_TIME, n, u_max=U_MAX, stops=FOLLOW_SWINGS
+        p,
+        lambda _x: next(forces, 0.0),
+        hanging,
+        SAMPLE_TIME,
+        n,
+        u_max=U_MAX,
+        stops=FOLLOW_SWINGS,
+        until=held_watch(SAMPLE_TIME),
     )
     if run.asked.size != asked.size:
         raise CheckFailed(

@@ -24,6 +24,7 @@ import contextlib
 import importlib
 import os
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 from .callbacks import raised, stand_ins
@@ -173,6 +174,25 @@ def _make_shell(workdir: str) -> Any:
     return shell
 
 
+@contextlib.contextmanager
+def _no_images(shell: Any) -> Iterator[None]:
+    """Within the block, displays compute no image: a cell run again after a crash, or for a
+    new child, has its outputs thrown away, and rendering its figures is most of its time."""
+    formatters = [
+        formatter
+        for mime, formatter in shell.display_formatter.formatters.items()
+        if mime.startswith("image/") or mime == "application/pdf"
+    ]
+    enabled = [formatter.enabled for formatter in formatters]
+    for formatter in formatters:
+        formatter.enabled = False
+    try:
+        yield
+    finally:
+        for formatter, was in zip(formatters, enabled, strict=True):
+            formatter.enabled = was
+
+
 def _close_figures() -> None:
     """Close the figures a call left open: its displays are discarded, and with nobody to
     flush them they would pile up in the child over a check's calls."""
@@ -287,7 +307,11 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
             raise raised(reply["error"])
         return decode(reply.get("value"))
 
-    def execute(source: str, count: Any) -> dict:
+    def execute(source: str, count: Any, replay: bool = False) -> dict:
+        if replay:
+            with _no_images(shell):
+                execute(source, count)
+            return {"outputs": [], "error": None}
         if isinstance(count, int) and not isinstance(count, bool) and count > 0:
             shell.execution_count = count  # the cell runs as In [count], the notebook's label
         outputs = _Outputs()
@@ -397,7 +421,13 @@ def serve(workdir: str) -> None:  # pragma: no cover - runs in the child
                 }
             )
         elif op == "exec":
-            send(execute(str(request.get("source", "")), request.get("count")))
+            send(
+                execute(
+                    str(request.get("source", "")),
+                    request.get("count"),
+                    request.get("replay") is True,
+                )
+            )
         elif op == "lookup":
             send(lookup(str(request.get("name"))))
         elif op == "call":

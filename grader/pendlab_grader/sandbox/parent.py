@@ -344,7 +344,7 @@ class Sandbox:
                 if index in self._skip:
                     continue
                 try:
-                    self._request(self._exec(index), self.timeouts.cell_timeout)
+                    self._request(self._exec(index, replay=True), self.timeouts.cell_timeout)
                 except ChildDied as dead:
                     self._kill()
                     if self._spent is None:
@@ -357,12 +357,15 @@ class Sandbox:
             else:
                 return
 
-    def _exec(self, index: int) -> dict:
+    def _exec(self, index: int, *, replay: bool = False) -> dict:
+        """The request to run cell `index`; a `replay`'s outputs are not kept, so the child
+        renders no figure for them."""
         return {
             "op": "exec",
             "source": self.cells[index],
             "index": index,
             "count": self.counts[index],
+            "replay": replay,
         }
 
     def restart(self) -> None:
