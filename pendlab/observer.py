@@ -102,6 +102,10 @@ def kalman_gain(
 ) -> NDArray[np.float64]:
     """The steady-state Kalman filter gain L for ẋ = Ax + Bu + Gw, y = Cx + η (``control.lqe``).
 
+    Mind the order of the arguments: here ``kalman_gain(A, C, QN, RN, G)``, with the noise input
+    G last and optional, while python-control's ``control.lqe(A, G, C, QN, RN)`` takes G second.
+    ``kalman_gain(A, C, QN, RN, G=B)`` equals ``control.lqe(A, B, C, QN, RN)[0]``.
+
     The sensor noise is η, not v: v is the cart's velocity throughout the course. The filter is
     continuous-time, so w and η are white noise described by their *intensities* E[w(t) w(s)ᵀ] =
     QN δ(t − s) (power spectral densities, in unit² · s), not by variances. A Gaussian sample

@@ -37,8 +37,12 @@ def simulate_saturated(p, K, x0, u_max, t):
     loop = control.interconnect(
         [plant, gain, saturation], inputs=[], outputs=STATES + ["u"], name="loop"
     )
+    def falls(_t, x):
+        return np.pi / 2 - abs(x[2])
+
+    falls.terminal = True  # the response then ends at the fall: fewer columns
     response = control.input_output_response(
-        loop, t, 0.0, X0=x0, solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10}
+        loop, t, 0.0, X0=x0, solve_ivp_kwargs={"rtol": 1e-8, "atol": 1e-10, "events": falls}
     )
     return response.outputs[:4], response.outputs[4]
 '''

@@ -79,7 +79,11 @@ def simulate_saturated(p, K, x0, u_max, t):
     def rhs(_, x):
         return pendlab.dynamics(x, force(x).item(), p)
 
-    X = solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10).y
+    def falls(_, x):
+        return np.pi / 2 - abs(x[2])
+
+    falls.terminal = True
+    X = solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10, events=falls).y
     return X, force(X)[0]
 
 

@@ -122,3 +122,41 @@ def test_largest_angle_hard_coded_for_the_self_check_fails_the_hidden_cases():
         "than yours|does not catch",
         largest_angle=lambda *_: value,
     )
+
+
+def test_a_run_that_goes_on_after_the_rod_fell_is_told_to_stop_there():
+    from scipy.integrate import solve_ivp
+
+    import pendlab
+
+    def no_event(p, K, x0, u_max, t):
+        def rhs(_t, x):
+            return pendlab.dynamics(x, np.clip(-(np.asarray(K) @ x)[0], -u_max, u_max), p)
+
+        X = solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10).y
+        return X, np.clip(-(np.asarray(K) @ X)[0], -u_max, u_max)
+
+    run("04-saturation", "simulate_saturated", False, simulate_saturated=no_event)
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        True,
+        "the rod falls .* but your run goes on to the end of t: stop it",
+        simulate_saturated=no_event,
+    )
+
+
+def test_a_run_that_stops_before_the_rod_falls_is_named():
+    def early(p, K, x0, u_max, t):
+        X, U = simulate_saturated(p, K, x0, u_max, t)
+        if X.shape[1] < t.size:  # stopped at the fall: stop some 0.1 s sooner
+            return X[:, :-5], U[:-5]
+        return X, U
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        True,
+        r"stops after t = .* but the rod falls after",
+        simulate_saturated=early,
+    )

@@ -43,6 +43,41 @@ def _where(p, design, u_max) -> str:
     return f"for {describe(p)}, the {design} gain and u_max = {u_max:g} N"
 
 
+def _columns(answer, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """X and U of an answer, shapes (4, k) and (k,): k = len(t), or fewer if the run stopped at
+    a fall."""
+    if not isinstance(answer, tuple | list) or len(answer) != 2:
+        raise CheckFailed("simulate_saturated should return two arrays: (X, U)")
+    x = as_array(answer[0], "X of simulate_saturated")
+    if not (x.ndim == 2 and x.shape[0] == 4 and 1 <= x.shape[1] <= t.size):
+        x = as_trajectory(x, "X of simulate_saturated", t.size)
+    u = as_array(answer[1], "U of simulate_saturated").ravel()
+    if u.size != x.shape[1]:
+        expected = "one force per time in t" if x.shape[1] == t.size else "one per column of X"
+        raise CheckFailed(f"U has {u.size} values; expected {expected} ({x.shape[1]})")
+    return x, u
+
+
+def _where_it_ends(x: np.ndarray, t: np.ndarray, valid: int, fell: bool, where: str) -> None:
+    """Fail unless the run ends where the grader's does: at the end of t, or within one time of
+    the fall (the grader's run has `valid` times before it)."""
+    if fell and x.shape[1] == t.size:
+        raise CheckFailed(
+            f"the rod falls {where}, but your run goes on to the end of t: stop it when the rod "
+            "falls (a terminal event at |φ| = π/2), so that fewer columns come back"
+        )
+    if not fell and x.shape[1] < t.size:
+        raise CheckFailed(
+            f"your run {where} stops after t = {t[x.shape[1] - 1]:.2f} s, but u = sat(−K x) "
+            "catches the rod there — check the model, the clipping and the tolerances"
+        )
+    if fell and abs(x.shape[1] - valid) > 1:
+        raise CheckFailed(
+            f"your run {where} stops after t = {t[x.shape[1] - 1]:.2f} s, but the rod falls "
+            f"after t = {t[valid - 1]:.2f} s: stop it at |φ| = π/2, with the event terminal"
+        )
+
+
 @graded_check(ASSIGNMENT, "simulate_saturated")
 def check_simulate_saturated(answers, hidden):
     t = np.linspace(0.0, 10.0, 501)
@@ -58,6 +93,8 @@ def check_simulate_saturated(answers, hidden):
                 (rng.uniform(-0.1, 0.1), 0.0, signed(rng, 0.05, 0.1), 0.0),
             ),
             (_unseen(), "place", rng.uniform(2.5, 4.0), (0.0, 0.0, signed(rng, 0.02, 0.05), 0.0)),
+            # a start far outside what the limit can catch: the rod falls
+            (PRESETS["B"], "lqr", rng.uniform(4.5, 6.0), (0.0, 0.0, signed(rng, 0.3, 0.5), 0.0)),
         ]
     for p, design, u_max, x0 in cases:
         K = gain(p, design)
@@ -65,20 +102,20 @@ def check_simulate_saturated(answers, hidden):
         answer = call(
             answers, "simulate_saturated", p, K.copy(), np.array(x0), u_max, t.copy(), context=where
         )
-        if not isinstance(answer, tuple | list) or len(answer) != 2:
-            raise CheckFailed("simulate_saturated should return two arrays: (X, U)")
-        x = as_trajectory(answer[0], "X of simulate_saturated", t.size)
-        u = as_array(answer[1], "U of simulate_saturated").ravel()
-        if u.size != t.size:
-            raise CheckFailed(f"U has {u.size} values; expected one force per time in t ({t.size})")
+        x, u = _columns(answer, t)
         if np.max(np.abs(u)) > u_max * (1 + 1e-6) + 1e-9:
             raise CheckFailed(f"the applied force exceeds u_max {where}")
         if not np.allclose(u, np.clip(-(K @ x)[0], -u_max, u_max), rtol=1e-3, atol=1e-3 * u_max):
             raise CheckFailed(f"U is not the saturated force sat(−K x) of your own run {where}")
-        reference, _, _ = reference_run(p, x0, t, K=K, u_max=u_max)
+        reference, _, fell = reference_run(p, x0, t, K=K, u_max=u_max)
+        valid = int(np.count_nonzero(np.isfinite(reference[0])))
+        _where_it_ends(x, t, valid, fell, where)
+        k = min(x.shape[1], valid)
+        x, reference = x[:, :k], reference[:, :k]
         if np.all(np.abs(x - reference) <= 1e-3 * (1.0 + np.abs(reference))):
             continue
         unsaturated, _, _ = reference_run(p, x0, t, K=K)
+        unsaturated = unsaturated[:, :k]
         if np.all(np.abs(x - unsaturated) <= 1e-3 * (1.0 + np.abs(unsaturated))):
             raise CheckFailed(
                 f"your plant is driven by the unsaturated force −K x {where}: the Saturation "

@@ -46,11 +46,14 @@ PAGE = {
         ),
         hidden=(
             "the LQR gain (Q = I₄, R = 1), and limits and starts drawn for each submission: "
-            "4.5–6 N on preset B, 1–1.5 N on preset A once more, 2.5–4 N on the unseen set"
+            "4.5–6 N on preset B, 1–1.5 N on preset A once more, 2.5–4 N on the unseen set, "
+            "and a start of preset B from 0.3 ≤ |φ0| ≤ 0.5 rad, where the rod falls"
         ),
         against=(
             "U must stay within ±u_max and be sat(−Kx) of your own X, and X must follow the "
-            "grader's own run (to 10⁻³); a plant driven by the unsaturated −Kx is named"
+            "grader's own run (to 10⁻³); where the rod falls, X and U must stop there (fewer "
+            "columns, within one time of the grader's run); a plant driven by the unsaturated "
+            "−Kx is named"
         ),
     ),
     "largest_angle": Check(

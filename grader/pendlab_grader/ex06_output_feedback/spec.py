@@ -75,7 +75,8 @@ PAGE = {
         hidden="",
         against=(
             "A − BK and A − LC stable, every observer pole left of every controller pole; "
-            "over the last 3 s |r| < 0.1 m, |φ| < 0.02 rad and a small estimation error"
+            "over the last 3 s |r| < 0.1 m, |φ| < 0.02 rad and an estimation error below "
+            "(0.01 m, 0.05 m/s, 0.01 rad, 0.05 rad/s)"
         ),
     ),
     "simulate_output_feedback": Check(

@@ -150,9 +150,11 @@ PAGE = {
         against=(
             "the requirement — within 20 s the rod within 0.05 rad of upright and the cart "
             "within 0.5 m, held for 2 s at every sample. In the grader your controller runs "
-            "in the confined child; the run is replayed from the forces it reports and the "
-            "controller is asked again at 40 samples drawn by the grader, so it must depend "
-            "on the state alone. A controller asking more than u_max is told so"
+            "in the confined child; the run is replayed from the forces it reports, and then a "
+            "controller built anew by `swing_up_controller`, in a new child, is asked at states "
+            "within a relative 10⁻¹⁰ of the start and of 40 samples of the run drawn by the "
+            "grader for the same forces, so it must be a law of the state alone: no memory, no "
+            "randomness. A controller asking more than u_max is told so"
         ),
         uses=("balancing_gain", "in_balancing_region", "swing_up_force"),
     ),
