@@ -1,4 +1,5 @@
 # pendlab: every target sets itself up from a fresh clone.
+#   make check  the quick loop (under a minute): lint, the generated kernel, the fast tests
 #   make test   lint, then the whole test suite (pytest)
 #   make book   the HTML book, strictly, into _build/html
 #   make pdf    the book as one PDF (needs xelatex and latexmk), into _build/latex/pendlab.pdf
@@ -13,10 +14,11 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: test book pdf lint bench clean help grade release grade-parallel export feedback roster \
-	cluster-certificates
+.PHONY: check test book pdf lint bench clean help grade release grade-parallel export feedback \
+	roster cluster-certificates
 
 help:
+	@echo "make check   the quick loop: lint, the generated kernel and the fast tests"
 	@echo "make test    lint and run the test suite"
 	@echo "make book    build the HTML book into _build/html"
 	@echo "make pdf     build the book as a PDF into _build/latex/pendlab.pdf (xelatex)"
@@ -43,6 +45,12 @@ $(STAMP): pyproject.toml grader/pyproject.toml
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# The quick loop: lint and the tests marked neither slow nor process (pyproject.toml), among
+# them the check that pendlab/kernel.py is what `python -m pendlab.codegen` makes now. What it
+# leaves out (the book, nbgrader, notebooks, sandboxed children, commands) runs in `make test`.
+check: $(STAMP) lint
+	$(BIN)/python -m pytest -n auto --dist loadfile -m "not slow and not process"
 
 # One worker per core; a test file stays on one worker, so its module fixtures (the book build,
 # the graded course) are made once.

@@ -184,6 +184,7 @@ def test_certificates_already_made_are_replaced_only_when_asked(tmp_path):
         make_certificates(tmp_path / "other", days=0)
 
 
+@pytest.mark.process
 def test_the_certificates_command_says_how_to_start_the_cluster(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "pendlab_grader.classgrading.certificates"],
@@ -253,6 +254,7 @@ def _small_course(where: Path) -> Path:
     return where
 
 
+@pytest.mark.process
 def test_the_batch_refuses_a_plain_tcp_scheduler_before_anything_is_graded(tmp_path):
     course = _small_course(tmp_path / "course")
     progress = io.StringIO()

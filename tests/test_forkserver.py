@@ -39,6 +39,7 @@ def _run(server, cells, timeouts=FAST):
     return Sandbox(cells, limits=LIMITS, timeouts=timeouts, spares=server)
 
 
+@pytest.mark.process
 def test_a_forked_child_has_the_course_imported_and_is_handed_out_by_the_sandbox(server):
     with _run(
         server, ["import sys\nloaded = sorted(set(sys.modules) & {'control', 'scipy'})"]
@@ -47,6 +48,7 @@ def test_a_forked_child_has_the_course_imported_and_is_handed_out_by_the_sandbox
         assert box.namespace()["loaded"] == ["control", "scipy"]
 
 
+@pytest.mark.process
 def test_nothing_a_submission_left_is_there_for_the_next(server):
     leave = (
         "import os, subprocess, time\n"
@@ -101,6 +103,7 @@ def test_a_child_that_moves_what_bubblewrap_made_does_not_break_the_next(server)
         assert "moved" not in ns["listed"]
 
 
+@pytest.mark.process
 def test_a_child_can_neither_read_nor_trace_its_template(server):
     probe = (
         "import ctypes, os\n"

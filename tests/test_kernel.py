@@ -24,7 +24,6 @@ def random_states(n):
     )
 
 
-@pytest.mark.slow
 def test_the_checked_in_kernel_is_what_the_derivation_generates():
     # `python -m pendlab.codegen` rewrites the file; this fails until it has been run.
     assert codegen.kernel_source() == codegen.KERNEL_PATH.read_text(encoding="utf-8")

@@ -28,6 +28,7 @@ def _nbgrader(course, *args):
     )
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("broken", ["import", "configure"])
 def test_nbgrader_stops_when_the_sandboxed_grader_cannot_be_installed(tmp_path, broken):
     # The grader missing from the environment, or failing as it installs itself.

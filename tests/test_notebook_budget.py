@@ -41,6 +41,7 @@ def timeouts(budget: float) -> Timeouts:
     return Timeouts(cell_timeout=5.0, call_timeout=20.0, notebook_timeout=budget)
 
 
+@pytest.mark.process
 def test_sleeps_and_crashes_in_turn_end_within_the_budget(forks):
     cells = ["def earned():\n    return 1\n", *[SLEEP, EXIT] * 20]
     started = time.monotonic()
@@ -68,6 +69,7 @@ class Counted(Sandbox):
         return super()._exec(index)
 
 
+@pytest.mark.process
 def test_the_cells_before_a_crash_are_replayed_for_two_crashes_then_no_more(forks):
     cells = [
         "x = 1",
@@ -107,6 +109,7 @@ def test_the_cells_before_a_crash_are_replayed_for_two_crashes_then_no_more(fork
         assert [box.runs[index] for index in (0, 2, 4, 7, 8)] == [3, 2, 1, 3, 3]
 
 
+@pytest.mark.process
 def test_a_check_past_the_budget_is_stopped_and_what_was_earned_before_is_kept(forks):
     cells = ["import time\ndef quick():\n    return 1\ndef slow():\n    time.sleep(30)\n"]
     with Sandbox(cells, limits=LIMITS, timeouts=timeouts(3.0), spares=forks) as box:
@@ -124,6 +127,7 @@ def test_a_check_past_the_budget_is_stopped_and_what_was_earned_before_is_kept(f
             box.namespace()["quick"]()
 
 
+@pytest.mark.process
 def test_cells_past_the_cap_are_not_run_and_say_why(forks):
     cells = [f"x{n} = {n}" for n in range(MAX_CELLS + 2)]
     with Sandbox(cells, limits=LIMITS, timeouts=timeouts(60.0), spares=forks) as box:

@@ -267,6 +267,7 @@ def test_clean_outputs_sanitises_what_the_child_reports():
     assert "<table" in outputs[2]["data"]["text/html"]
 
 
+@pytest.mark.process
 def test_the_sandbox_keeps_of_a_display_only_what_shows(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cells = [

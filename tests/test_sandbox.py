@@ -248,6 +248,7 @@ def report():
 """
 
 
+@pytest.mark.process
 def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
     import sys
 
@@ -270,6 +271,7 @@ def test_student_code_cannot_read_solutions_gradebook_or_write_outside(course):
     db.close()
 
 
+@pytest.mark.process
 def test_calls_return_plain_data_and_errors_keep_their_names():
     cells = [
         "%matplotlib inline\nimport numpy as np\nimport warnings",
@@ -411,6 +413,7 @@ def helper(x):
 """
 
 
+@pytest.mark.process
 def test_a_bound_function_runs_in_the_grader_and_only_during_the_call_that_binds_it():
     ran = []
 
@@ -525,6 +528,7 @@ def test_a_student_asking_the_grader_for_an_endless_run_loses_only_the_call():
         assert box.namespace()["fine"]() == 1
 
 
+@pytest.mark.process
 def test_the_child_holds_no_grader_but_its_sandbox():
     cells = [
         "import importlib, os, sys, pendlab_grader\n"
@@ -576,6 +580,7 @@ def test_a_grader_inside_a_bound_environment_is_hidden(monkeypatch, tmp_path):
     assert command[runtime - 2 : runtime] == ["--ro-bind", plan.runtime]
 
 
+@pytest.mark.process
 def test_refuses_to_run_when_the_child_could_import_the_grader(monkeypatch):
     real_layout = confine.layout
     grader = confine.grader_paths()[0]
@@ -592,6 +597,7 @@ def test_refuses_to_run_when_the_child_could_import_the_grader(monkeypatch):
     box.close()
 
 
+@pytest.mark.process
 def test_a_students_class_named_params_does_not_come_back_as_params():
     cells = [
         "class Params:\n"
@@ -698,6 +704,7 @@ def test_fails_closed_when_confinement_is_unavailable(monkeypatch):
         Sandbox(["x = 1"]).start()
 
 
+@pytest.mark.process
 def test_refuses_to_run_when_a_hidden_path_is_visible(course, monkeypatch):
     real_layout = confine.layout
 
@@ -713,6 +720,7 @@ def test_refuses_to_run_when_a_hidden_path_is_visible(course, monkeypatch):
     box.close()
 
 
+@pytest.mark.process
 def test_the_opt_out_is_explicit(monkeypatch):
     monkeypatch.delenv(sandbox.OPT_OUT_VARIABLE, raising=False)
     assert sandbox.confinement_requested()
@@ -726,6 +734,7 @@ def test_the_opt_out_is_explicit(monkeypatch):
         assert box.namespace()["where"]() != os.getcwd()
 
 
+@pytest.mark.process
 def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
     with Spares() as held:
         held.prelaunch(LIMITS)
@@ -749,6 +758,7 @@ def test_a_spare_child_is_started_ahead_and_taken_by_the_next_sandbox(course):
     assert next_spare.process.poll() is not None, "closing the spares stopped the new one"
 
 
+@pytest.mark.process
 def test_spares_are_taken_once_per_limits_and_stopped_when_closed():
     other = ResourceLimits(memory_bytes=LIMITS.memory_bytes // 2)
     with Spares() as held:

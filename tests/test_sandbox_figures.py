@@ -37,6 +37,7 @@ def pngs(outputs) -> list[bytes]:
     ]
 
 
+@pytest.mark.process
 def test_each_cell_shows_the_figures_it_made_once_and_closes_them():
     cells = [
         "import matplotlib.pyplot as plt\nplt.plot([0, 1], [1, 0])\nplt.show()",

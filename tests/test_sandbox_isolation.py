@@ -260,6 +260,7 @@ def _forked(server, cells):
         yield box
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("channel", CHANNELS)
 def test_nothing_one_child_leaves_in_a_channel_reaches_the_next(server, channel):
     with _forked(server, [PROBES, f"written = write_{channel}()"]) as box:
@@ -274,6 +275,7 @@ def test_nothing_one_child_leaves_in_a_channel_reaches_the_next(server, channel)
         assert written == CHANNELS[channel]
 
 
+@pytest.mark.process
 def test_a_child_can_make_no_namespace_and_mount_nothing(server):
     probe = (
         "import ctypes, errno, os, subprocess\n"
@@ -325,6 +327,7 @@ def test_a_child_can_make_no_namespace_and_mount_nothing(server):
             assert ns["newer"] in ("ENOSYS", "EPERM"), "setxattrat, newer than libseccomp 2.5"
 
 
+@pytest.mark.process
 def test_shared_memory_beyond_the_limit_is_refused_and_leaves_nothing(server):
     hog = (
         "import ctypes, resource\n"
@@ -353,6 +356,7 @@ def test_shared_memory_beyond_the_limit_is_refused_and_leaves_nothing(server):
     assert (held, left) == (0, 0), f"{held >> 20} MiB held, {left >> 20} MiB left for the next"
 
 
+@pytest.mark.process
 def test_what_an_honest_notebook_needs_still_works(server):
     cells = [
         "import os, subprocess, threading\n"
@@ -432,6 +436,7 @@ def test_the_same_holds_for_a_grader_that_is_not_root(user_dir):
     assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-3000:]
 
 
+@pytest.mark.process
 def test_a_child_started_on_its_own_is_held_to_the_same_filter():
     cells = [
         PROBES,
@@ -587,6 +592,7 @@ def _dead_pid() -> int:
     return process.pid
 
 
+@pytest.mark.process
 def test_memory_a_child_holds_across_its_processes_counts_in_its_cgroup(server):
     accounting = cgroup.detect()
     if accounting.version is None:

@@ -24,6 +24,7 @@ SELF_CHECK = (
 )
 
 
+@pytest.mark.process
 def test_a_failed_self_check_shows_the_message_and_the_students_line_only(monkeypatch):
     for name, value in kernel_env().items():
         monkeypatch.setenv(name, value)
@@ -51,6 +52,7 @@ def test_a_failed_self_check_shows_the_message_and_the_students_line_only(monkey
     assert passed["text"] == f"✓ {check['description']}\n{HIDDEN_NOTICE}\n"
 
 
+@pytest.mark.process
 def test_the_child_runs_each_cell_under_its_notebook_label(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     cells = ["x = 1", "def broken(v):\n    return v / 0\n"]
@@ -63,6 +65,7 @@ def test_the_child_runs_each_cell_under_its_notebook_label(tmp_path, monkeypatch
         Sandbox(cells, counts=[1])
 
 
+@pytest.mark.process
 def test_the_feedback_numbers_the_cells_as_the_notebook_does(tmp_path):
     nb = nbformat.v4.new_notebook()
     answer = {"grade": False, "solution": True, "locked": False, "schema_version": 3}

@@ -24,6 +24,9 @@ from pendlab_grader import reference
 from pendlab_grader.assignments import ASSIGNMENTS, module_of
 from pendlab_grader.swing_up import PARAMETER_RANGE
 
+# Every test reads the wheel a module fixture builds with pip.
+pytestmark = pytest.mark.process
+
 
 @pytest.fixture(scope="module")
 def wheel_texts(tmp_path_factory) -> dict[str, str]:

@@ -436,6 +436,7 @@ def test_the_chapter_opens_the_formgrader_as_nbgrader_0_9_does():
     assert "/formgrader" in chapter
 
 
+@pytest.mark.process
 def test_a_symlinked_environment_confines_and_grades(tmp_path):
     """The sandbox binds the environment's real path, so it runs Python by the real path too.
 
