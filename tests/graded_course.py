@@ -293,6 +293,8 @@ def _sampled_loop(*, late=False, held=True) -> str:
 
 
 MISTAKES = _mistakes()
+#: Beside the course: what grading it printed.
+GRADING_LOG = "grade-class.log"
 #: The student whose submission arrives in an LMS zip rather than in a folder.
 ZIP_STUDENT, ZIP_ASSIGNMENT = "zoe", "02-state-feedback"
 
@@ -380,7 +382,13 @@ def build(base: Path) -> Path:
         timeout=1500,
     )
     assert result.returncode == 0, result.stdout + result.stderr[-5000:]
+    (base / GRADING_LOG).write_text(result.stdout + result.stderr, encoding="utf-8")
     return course
+
+
+def grading_log(course: Path) -> str:
+    """What ``scripts/grade-class.sh`` printed as it graded `course` (nbgrader's log included)."""
+    return (course.parent / GRADING_LOG).read_text(encoding="utf-8")
 
 
 def scores(course: Path, assignment: str, student: str) -> dict[str, float]:

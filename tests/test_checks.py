@@ -37,7 +37,7 @@ class _Unreadable:
 
 
 @pytest.mark.parametrize(
-    "value", [[1, 2, 3, 4], np.arange(4.0), np.ones((1, 4)), np.ones((4, 1)), np.matrix(np.ones(4))]
+    "value", [[1, 2, 3, 4], np.arange(4.0), np.ones((1, 4)), [[1, 2, 3, 4]], np.matrix(np.ones(4))]
 )
 def test_gain_answer_accepts_every_reasonable_form(value):
     assert helpers.gain_answer(value).shape == (1, 4)
@@ -50,6 +50,8 @@ def test_gain_answer_accepts_every_reasonable_form(value):
         ("K", "string"),
         ([1, 2, 3], r"shape \(3,\)"),
         (np.ones((2, 2)), r"shape \(2, 2\)"),
+        (np.ones((4, 1)), r"shape \(4, 1\), a column; expected \(1, 4\).*did you transpose\?"),
+        ([[1], [2], [3], [4]], "did you transpose"),
         ([1.0, np.nan, 0, 0], "NaN"),
         ({"K": 1}, "cannot be read"),
         (object(), "cannot be read"),
@@ -152,6 +154,7 @@ def test_converges_tells_a_stabilising_gain_from_a_falling_rod():
     assert not helpers.converges("A", K, [0, 0, 0.2, 0], u_max=0.05)
 
 
+@pytest.mark.process
 def test_grading_imports_without_nbgrader():
     code = (
         "import sys; sys.modules['nbgrader'] = None\n"

@@ -44,12 +44,43 @@ def test_the_committed_solutions_are_what_the_release_step_makes_of_them(assignm
 def test_sources_are_well_formed(assignment):
     nb = read(notebook_path(SOLUTIONS, assignment))
     ids = [cell.metadata.nbgrader["grade_id"] for cell in nb.cells if "nbgrader" in cell.metadata]
-    assert len(ids) == len(set(ids)) == len(nb.cells), "every cell has its own grade_id"
+    assert len(ids) == len(set(ids)), "every cell nbgrader knows has its own grade_id"
+    for cell in nb.cells:
+        meta = cell.metadata.get("nbgrader")
+        if meta is None:
+            # nbgrader's "-": code the students may edit and nothing grades (exercise 8's watch
+            # cell), or the text cell for answers to the questions nothing grades; any other text
+            # cell has a role.
+            assert cell.cell_type == "code" or cell.source.startswith(UNGRADED_ANSWERS), (
+                cell.source[:60]
+            )
+        else:
+            # Metadata of no role would be a cell the gradebook does not record.
+            assert any(meta.get(role) for role in ("solution", "grade", "locked", "task")), meta
     assert all(not cell.get("outputs") for cell in nb.cells if cell.cell_type == "code")
     for cell in nbgrader_cells(nb, solution=True):
         if cell.cell_type == "code":
             assert "### BEGIN SOLUTION" in cell.source
     assert nbgrader_cells(nb, grade=True, solution=False), "at least one autograded cell"
+
+
+#: How the text cells for answers that nothing grades begin (exercises 1 to 3).
+UNGRADED_ANSWERS = "**Your answers** to the questions above — not graded"
+
+
+@pytest.mark.parametrize(
+    "assignment", ["01-nonlinear-model", "02-state-feedback", "03-feedback-on-nonlinear"]
+)
+def test_each_free_text_question_has_a_cell_for_its_answers(assignment):
+    for directory in (SOLUTIONS, EXERCISES):
+        nb = read(notebook_path(directory, assignment))
+        cells = [
+            c
+            for c in nb.cells
+            if c.cell_type == "markdown" and c.source.startswith(UNGRADED_ANSWERS)
+        ]
+        assert len(cells) == 1, (directory, assignment)
+        assert "nbgrader" not in cells[0].metadata  # the student may edit it, nothing grades it
 
 
 @pytest.mark.parametrize("assignment", ["05-observer", "06-output-feedback"])

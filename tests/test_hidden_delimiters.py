@@ -52,6 +52,8 @@ def test_the_delimiters_the_course_configures_mark_the_hidden_tests(tmp_path):
     released = v4.new_code_cell(cell.source, metadata=cell.metadata)
     ClearHiddenTests(config=config).preprocess_cell(released, {}, 0)
     assert _normalise(released.source) == RELEASED
+    # The text RepairSubmission knows a handed-in test cell by, to put its hidden tests back.
+    assert source.released["place_gain"] == released.source
 
 
 def test_lines_the_course_does_not_configure_are_not_delimiters(tmp_path):

@@ -12,7 +12,15 @@ from __future__ import annotations
 import csv
 
 import pytest
-from graded_course import MISTAKES, ZIP_ASSIGNMENT, ZIP_STUDENT, full_marks, max_points, scores
+from graded_course import (
+    MISTAKES,
+    ZIP_ASSIGNMENT,
+    ZIP_STUDENT,
+    full_marks,
+    grading_log,
+    max_points,
+    scores,
+)
 from nbgrader_helpers import EXERCISES, nbgrader, notebook_path
 
 from pendlab_grader import ASSIGNMENTS
@@ -31,6 +39,15 @@ def test_generated_releases_equal_the_committed_ones(course):
         committed = notebook_path(EXERCISES, assignment).read_bytes()
         assert generated == committed, f"exercises/{assignment} is stale: regenerate it"
     assert {p.name for p in (course / "exercises").iterdir()} == set(ASSIGNMENTS)
+
+
+def test_grading_the_class_reports_no_changed_or_unknown_cell(course):
+    # No submission of the class changes a test cell, and every cell with nbgrader metadata is in
+    # the gradebook, so nbgrader's OverwriteCells has nothing to report. (A test cell is released
+    # without its hidden tests; the course's RepairSubmission puts them back before it.)
+    log = grading_log(course)
+    assert "has changed!" not in log
+    assert "does not exist in the database" not in log
 
 
 @pytest.mark.parametrize("assignment", list(ASSIGNMENTS))

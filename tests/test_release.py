@@ -16,7 +16,15 @@ from nbgrader_helpers import ROOT, SOLUTIONS, notebook_path
 
 from pendlab.selfcheck import records
 from pendlab_grader import checks_for, public_cases
-from pendlab_grader.release import ReleaseError, main, release, sync_notebook
+from pendlab_grader.release import (
+    GRADED_HOW,
+    ReleaseError,
+    grading_limits,
+    limits_paragraph,
+    main,
+    release,
+    sync_notebook,
+)
 
 ASSIGNMENT = "02-state-feedback"
 NAME = f"solutions/{ASSIGNMENT}/{ASSIGNMENT}.ipynb"
@@ -127,6 +135,21 @@ def test_a_test_cell_that_runs_no_check_or_a_check_twice_is_refused():
         _sync(_edit(_committed(), both))
 
 
+def test_nbgrader_metadata_of_no_role_is_refused():
+    def no_role(cells):
+        cells[-1]["metadata"]["nbgrader"] = {
+            "grade": False,
+            "grade_id": "explore",
+            "locked": False,
+            "schema_version": 3,
+            "solution": False,
+            "task": False,
+        }
+
+    with pytest.raises(ReleaseError, match=r"cell \d+ .*of no role \(grade_id 'explore'\)"):
+        _sync(_edit(_committed(), no_role))
+
+
 @pytest.fixture
 def course(tmp_path):
     shutil.copytree(SOLUTIONS, tmp_path / "solutions")
@@ -222,3 +245,46 @@ def test_a_refused_release_records_no_cases(course_with_the_package):
     with pytest.raises(ReleaseError, match=r"no test cell runs the registered check 'lqr_gain'"):
         release(course_with_the_package)
     assert not (cases / "05-observer.json").exists()
+
+
+def _graded_how(text: str) -> str:
+    cells = json.loads(text)["cells"]
+    return next("".join(c["source"]) for c in cells if GRADED_HOW in "".join(c["source"]))
+
+
+def test_each_notebook_states_the_limits_the_course_s_configuration_sets(tmp_path):
+    committed = _committed()
+    limits = limits_paragraph(grading_limits(ROOT))
+    assert limits in _graded_how(committed), "the committed notebooks state today's limits"
+    assert "60 s" in limits
+    assert "30 s" in limits
+    assert "5 min" in limits
+    # another configuration, another paragraph in its place; then nothing more to write
+    config = (ROOT / "nbgrader_config.py").read_text()
+    (tmp_path / "nbgrader_config.py").write_text(
+        config + "\nc.SandboxedGrade.cell_timeout = 90\nc.SandboxedGrade.notebook_timeout = 600\n"
+    )
+    other = limits_paragraph(grading_limits(tmp_path))
+    assert "90 s" in other
+    assert "10 min" in other
+    text, changes = sync_notebook(
+        committed, ASSIGNMENT, checks_for(ASSIGNMENT), name=NAME, limits=other
+    )
+    assert len(changes) == 1
+    assert other in _graded_how(text)
+    assert limits not in _graded_how(text)
+    again = sync_notebook(text, ASSIGNMENT, checks_for(ASSIGNMENT), name=NAME, limits=other)
+    assert again == (text, [])
+    # with no configuration, the grader's defaults
+    assert grading_limits(tmp_path / "nowhere") == grading_limits(ROOT)
+
+
+def test_a_notebook_that_does_not_say_how_it_is_graded_is_refused():
+    def unsaid(cells):
+        for cell in cells:
+            cell["source"] = [line.replace(GRADED_HOW, "**Grading.**") for line in cell["source"]]
+
+    with pytest.raises(ReleaseError, match="no markdown cell says"):
+        sync_notebook(
+            _edit(_committed(), unsaid), ASSIGNMENT, checks_for(ASSIGNMENT), name=NAME, limits="x"
+        )

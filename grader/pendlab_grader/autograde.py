@@ -7,8 +7,9 @@ course's ``nbgrader_config.py`` calls :func:`configure`, which installs the cour
 preprocessors (:mod:`pendlab_grader.preprocessors`, one per module) into nbgrader's pipeline:
 
 - *sanitize* step: ``RepairSubmission`` rebuilds every cell's nbgrader metadata from the
-  instructor's source notebook, right after nbgrader's ``DeduplicateIds``, and ``SanitizeCells``
-  leaves the submission's Markdown only what shows;
+  instructor's source notebook, and puts a released test cell's hidden tests back, right after
+  nbgrader's ``DeduplicateIds``, and ``SanitizeCells`` leaves the submission's Markdown only what
+  shows;
 - *autograde* step: ``SandboxedGrade`` takes the place of nbgrader's ``Execute``: the answer
   cells run in the sandbox, whose outputs are kept only if they only show
   (:mod:`pendlab_grader.sandbox.outputs`), and each test cell gets the verdict of its check;

@@ -16,16 +16,24 @@ writes what has to agree with the registry:
 
 A test cell runs the check that its grade_id or its ``run_check`` calls name; the step refuses,
 naming the assignment, the cell and what it expected, a test cell that names no registered check
-(or two different ones, or a check another cell already runs) and a registered check that no
-test cell runs. It writes nothing unless every notebook of the course passes. It changes nothing
-else in a notebook, to the byte — its JSON is written back as Jupyter and ``ruff format`` write
-it — and running it twice changes nothing.
+(or two different ones, or a check another cell already runs), a registered check that no test
+cell runs, and a cell whose nbgrader metadata gives it no role (the gradebook records no such
+cell; a cell the students may edit and nothing grades, nbgrader's "-", has no nbgrader metadata).
+It writes nothing unless every notebook of the course passes. It changes nothing else in a
+notebook, to the byte — its JSON is written back as Jupyter and ``ruff format`` write it — and
+running it twice changes nothing.
 
 It also writes each notebook's set-up cell, the first code cell (grade_id ``install-pendlab``),
 which installs pendlab on Colab from the wheel the published book serves
 (:func:`pendlab.publishing.setup_cell_source`): the cell is added when missing and rewritten
 when the book's address (``html: baseurl:`` of ``_config.yml``) or pendlab's version changed.
 A course directory without ``_config.yml`` (no book) keeps its set-up cells as they are.
+
+It writes each notebook's limits: the paragraph ``**Limits.** …`` of the markdown cell that says
+"**How this notebook is graded.**" gives how long a cell, a call of the student's function, one
+check's calls and the whole notebook may run, as the course's ``nbgrader_config.py`` sets them
+for the sandboxed grader (:func:`grading_limits`); the paragraph is added when missing and
+rewritten when a limit changed.
 
 It records, last, the public cases of every assignment's self-checks in the course package
 (``pendlab/selfcheck/cases/<assignment>.json``, :mod:`pendlab_grader.public_cases`): the
@@ -53,7 +61,18 @@ from pendlab.publishing import SETUP_CELL_ID, setup_cell_source
 from . import public_cases
 from .base import ASSIGNMENTS, GradedCheck, checks_for
 
-__all__ = ["ReleaseError", "release", "sync_notebook"]
+__all__ = [
+    "GRADED_HOW",
+    "ReleaseError",
+    "grading_limits",
+    "limits_paragraph",
+    "release",
+    "sync_notebook",
+]
+
+#: The words that open the paragraph of a notebook on how it is graded; its cell gets the limits.
+GRADED_HOW = "**How this notebook is graded.**"
+_LIMITS = "**Limits.**"
 
 #: A ``run_check`` call whose first two arguments are string literals: the assignment id and
 #: the grade_id, which this step rewrites and leaves everything around them as it is.
@@ -75,6 +94,10 @@ def _dump(notebook: Any) -> str:
 def _is_test(cell: Mapping[str, Any]) -> bool:
     meta = cell.get("metadata", {}).get("nbgrader", {})
     return cell.get("cell_type") == "code" and bool(meta.get("grade")) and not meta.get("solution")
+
+
+#: What nbgrader records a cell as: an answer, a test, a read-only cell or a task.
+_ROLES = ("solution", "grade", "locked", "task")
 
 
 def _label(index: int, cell: Mapping[str, Any]) -> str:
@@ -150,6 +173,57 @@ def _sync_setup_cell(notebook: dict[str, Any], setup: str, name: str) -> list[st
     return [f"{name}: set-up cell {SETUP_CELL_ID!r} added before the first code cell"]
 
 
+def grading_limits(root: str | os.PathLike[str] = ".") -> Any:
+    """The sandboxed grader's timeouts as the course's ``nbgrader_config.py`` in `root` sets them
+    (:class:`~pendlab_grader.sandbox.Timeouts`); the grader's defaults where it sets none or
+    there is no such file."""
+    from traitlets.config import Config
+    from traitlets.config.loader import PyFileConfigLoader
+
+    from .preprocessors import SandboxedGrade
+
+    config = Config()
+    if (Path(root) / "nbgrader_config.py").is_file():
+        config = PyFileConfigLoader("nbgrader_config.py", path=str(root)).load_config()
+    return SandboxedGrade(config=config).timeouts()
+
+
+def _seconds(value: float) -> str:
+    return f"{value:g} s" if value < 120 else f"{value / 60:g} min"
+
+
+def limits_paragraph(limits: Any) -> str:
+    """The ``**Limits.**`` paragraph for `limits` (:func:`grading_limits`)."""
+    return (
+        f"{_LIMITS} When grading, each cell may run for {_seconds(limits.cell_timeout)}, each call "
+        f"of one of your functions for {_seconds(limits.call_timeout)}, all the calls of one check "
+        f"together for {_seconds(limits.check_timeout)}, and the whole notebook — its cells, "
+        "their runs again after a crash, and every check — for "
+        f"{_seconds(limits.notebook_timeout)}. What runs past a limit is stopped, and the "
+        "notebook keeps the points it earned."
+    )
+
+
+def _sync_limits(notebook: dict[str, Any], paragraph: str, name: str) -> list[str]:
+    """Put `paragraph` into the cell that says how the notebook is graded, right after the
+    paragraph that says it."""
+    for cell in notebook.get("cells", []):
+        source = _cell_source(cell)
+        if cell.get("cell_type") != "markdown" or GRADED_HOW not in source:
+            continue
+        kept = [part for part in source.split("\n\n") if not part.startswith(_LIMITS)]
+        at = next(i for i, part in enumerate(kept) if GRADED_HOW in part) + 1
+        new = "\n\n".join([*kept[:at], paragraph, *kept[at:]])
+        if new == source:
+            return []
+        cell["source"] = new.splitlines(True)
+        return [f"{name}: its limits → {paragraph.removeprefix(_LIMITS).strip()}"]
+    raise ReleaseError(
+        f"{name}: no markdown cell says {GRADED_HOW!r}; the release step writes the notebook's "
+        "limits into that cell"
+    )
+
+
 def sync_notebook(
     text: str,
     assignment: str,
@@ -157,6 +231,7 @@ def sync_notebook(
     *,
     name: str = "notebook",
     setup: str | None = None,
+    limits: str | None = None,
 ) -> tuple[str, list[str]]:
     """The notebook `text` with the registry's grading metadata written into its test cells.
 
@@ -173,6 +248,9 @@ def sync_notebook(
     setup : str, optional
         The source of the set-up cell (:func:`pendlab.publishing.setup_cell_source`); when
         given, the notebook's cell ``install-pendlab`` gets it, and is added if missing.
+    limits : str, optional
+        The ``**Limits.**`` paragraph (:func:`limits_paragraph`); when given, the cell that says
+        how the notebook is graded gets it.
 
     Returns
     -------
@@ -183,8 +261,8 @@ def sync_notebook(
     ------
     ReleaseError
         Naming every test cell whose check is not registered (or is ambiguous, or run twice),
-        every registered check that no test cell runs, and a notebook whose JSON layout could
-        not be written back unchanged.
+        every registered check that no test cell runs, every cell whose nbgrader metadata gives
+        it no role, and a notebook whose JSON layout could not be written back unchanged.
     """
     notebook = json.loads(text)
     problems: list[str] = []
@@ -192,6 +270,17 @@ def sync_notebook(
     runs: dict[str, str] = {}
     registered = ", ".join(repr(g) for g in checks) or "none"
     for index, cell in enumerate(notebook.get("cells", [])):
+        meta = cell.get("metadata", {}).get("nbgrader")
+        if isinstance(meta, dict) and not any(meta.get(role) for role in _ROLES):
+            where = f"cell {index}" + (f" (id {cell['id']!r})" if cell.get("id") else "")
+            problems.append(
+                f"{name}: {where} has nbgrader metadata of no role (grade_id "
+                f"{meta.get('grade_id')!r}): the gradebook records no such cell, and autograde "
+                "reports it missing from the database; remove its nbgrader metadata (a cell the "
+                "students may edit and nothing grades) or make it an answer, a test, a read-only "
+                "cell or a task"
+            )
+            continue
         if not _is_test(cell):
             continue
         label = _label(index, cell)
@@ -246,6 +335,8 @@ def sync_notebook(
         raise ReleaseError("\n".join(problems))
     if setup is not None:
         changes += _sync_setup_cell(notebook, setup, name)
+    if limits is not None:
+        changes += _sync_limits(notebook, limits, name)
     if not changes:
         return text, []
     if _dump(json.loads(text)) != text:
@@ -309,6 +400,7 @@ def release(
                         f"{source}/{other.name}: not an assignment with registered checks; "
                         f"expected one of {list(ASSIGNMENTS)} (pendlab_grader.ASSIGNMENTS)"
                     )
+    limits = limits_paragraph(grading_limits(root))
     writes: list[tuple[Path, str]] = []
     changes: list[str] = []
     recorded: list[str] = []
@@ -329,7 +421,9 @@ def release(
             continue
         text = path.read_bytes().decode("utf-8")  # as it is: no newline translation
         try:
-            new, done = sync_notebook(text, assignment, checks, name=name, setup=setup)
+            new, done = sync_notebook(
+                text, assignment, checks, name=name, setup=setup, limits=limits
+            )
         except ReleaseError as error:
             problems.append(str(error))
             continue

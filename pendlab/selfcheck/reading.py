@@ -139,8 +139,19 @@ def gain_answer(value: Any, what: str = "K", n_states: int = 4) -> NDArray:
 
     The forms accepted are those of :func:`pendlab.feedback.as_gain`, which also recognises the
     whole (K, S, E) of ``control.lqr``, and complex numbers whose imaginary parts are zero; for
-    anything else the messages here name `what` and say what was expected.
+    anything else the messages here name `what` and say what was expected. A column
+    (n, 1) is refused as transposed: the tasks ask for a row, and u = −K x with a column fails
+    in the student's own cells that follow.
     """
+    try:
+        shape = np.shape(value)
+    except Exception:  # ragged, or an answer's own __array__ raising
+        shape = None
+    if shape == (n_states, 1):
+        raise CheckFailed(
+            f"{what} has shape ({n_states}, 1), a column; expected (1, {n_states}), a row, for "
+            "u = −K x — did you transpose?"
+        )
     try:
         return feedback.as_gain(value, n_states)
     except feedback.WholeLqrResultError:

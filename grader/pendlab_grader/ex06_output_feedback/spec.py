@@ -6,7 +6,7 @@ import numpy as np
 
 from pendlab.design import OBSERVER_POLES
 
-from ..specs import Cell, Check
+from ..specs import ByHand, Cell, Check
 
 #: The assignment's id: its folder in ``solutions/`` and ``exercises/``, and nbgrader's name.
 ID = "06-output-feedback"
@@ -110,5 +110,10 @@ PAGE = {
             "same noise sequences, the placed loop's estimation error from 2 s on must be "
             "smaller with your L than with the observer placed at {−5, −6, −7, −8}"
         ),
+    ),
+    "interpretation": ByHand(
+        "Your answers to part 4 — how long the observer needs, what doubled sensor noise "
+        "spoils, and how the placed observer compares with your Kalman gain: read by the "
+        "instructor."
     ),
 }

@@ -4,7 +4,8 @@
 
 - *sanitize* step of ``nbgrader autograde``: :class:`RepairSubmission`
   (:mod:`~pendlab_grader.preprocessors.repair_submission`) rebuilds the submission's nbgrader
-  metadata from the source notebook (:mod:`~pendlab_grader.preprocessors.source_notebook`), and
+  metadata, and its test cells' hidden tests, from the source notebook
+  (:mod:`~pendlab_grader.preprocessors.source_notebook`), and
   :class:`SanitizeCells` (:mod:`~pendlab_grader.preprocessors.sanitize_cells`) leaves its
   Markdown only what shows;
 - *autograde* step: :class:`SandboxedGrade` (:mod:`~pendlab_grader.preprocessors.sandboxed_grade`)

@@ -21,6 +21,12 @@ class RepairSubmission(NbGraderPreprocessor):
     whose metadata another front end dropped are restored, test cells the student deleted are put
     back, and metadata that does not belong (a copied or duplicated answer cell, a made-up
     grade_id) is dropped, so that no submission stops the batch.
+
+    A test cell handed in as it was released gets its hidden tests back here. The gradebook
+    holds the test cell as ``generate_assignment`` recorded it, before it cleared the hidden
+    tests; nbgrader's ``OverwriteCells``, later in the step, would put them back too, but would
+    take every such cell for one the student changed ("Attribute 'checksum' … has changed!").
+    So that warning is left for a test cell that is not what the students were given.
     """
 
     def preprocess(
@@ -54,6 +60,8 @@ class RepairSubmission(NbGraderPreprocessor):
             if claimed != grade_id:
                 self.log.warning("Restoring the nbgrader metadata of cell %r", grade_id)
             cell.metadata["nbgrader"] = NotebookNode(source.metadata(grade_id))
+            if cell.cell_type == "code" and source.released.get(grade_id) == cell.source:
+                cell.source = source.cells[grade_id].source
             seen[grade_id] = index
         self._restore_missing(nb, source, seen)
         return nb, resources

@@ -51,6 +51,8 @@ class _Source:
         self.cells: dict[str, NotebookNode] = {}
         self.by_cell_id: dict[str, str] = {}
         self.by_source: dict[str, str] = {}
+        #: A test cell's source as the release shows it, by grade_id.
+        self.released: dict[str, str] = {}
         self.order: list[str] = []
         hidden = ClearHiddenTests(config=config)
         for cell in self.nb.cells:
@@ -64,7 +66,8 @@ class _Source:
                 self.by_cell_id[cell["id"]] = grade_id
             if _is_test(meta, cell.cell_type):
                 # A release notebook shows the test without its hidden region.
-                self.by_source[_normalise(_without_hidden_tests(cell, hidden))] = grade_id
+                self.released[grade_id] = _without_hidden_tests(cell, hidden)
+                self.by_source[_normalise(self.released[grade_id])] = grade_id
                 self.by_source[_normalise(cell.source)] = grade_id
 
     def is_test(self, grade_id: str) -> bool:
