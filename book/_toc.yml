@@ -16,6 +16,8 @@ parts:
       - file: saturation
       - file: observers
       - file: sampling
+      - file: digital_controller
+      - file: discrete_estimation
       - file: swinging_up
       - file: exercises/index
         sections:
