@@ -63,10 +63,12 @@ class Counted(Sandbox):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.runs: collections.Counter[int] = collections.Counter()
+        self.replays: collections.Counter[int] = collections.Counter()
 
-    def _exec(self, index: int) -> dict:
+    def _exec(self, index: int, *, replay: bool = False) -> dict:
         self.runs[index] += 1
-        return super()._exec(index)
+        self.replays[index] += replay
+        return super()._exec(index, replay=replay)
 
 
 @pytest.mark.process
@@ -89,6 +91,8 @@ def test_the_cells_before_a_crash_are_replayed_for_two_crashes_then_no_more(fork
         assert LOSSES_REPLAYED == 2
         # Run, then replayed after the first two crashes, not after the third and fourth.
         assert [box.runs[index] for index in (0, 2, 4, 6, 7, 8)] == [3, 2, 1, 1, 1, 1]
+        # every run but the first is a replay, whose outputs (and figures) are not kept
+        assert [box.replays[index] for index in (0, 2, 4, 6, 7, 8)] == [2, 1, 0, 0, 0, 0]
         why = box.cell_results[6].error["evalue"]
         assert why.startswith("name 'z' is not defined — your code stopped the grader's Python")
         assert "3 times (In [2], In [4], In [6])" in why
