@@ -112,8 +112,8 @@ def drawn_poles(
     rng: np.random.Generator,
     fastest: float,
     slowest: float,
-    *,
     spacing: float = 0.4,
+    *,
     pairs: bool = False,
 ) -> tuple[float, ...]:
     """Four real poles drawn between −`fastest` and −`slowest`, at least `spacing` apart; with

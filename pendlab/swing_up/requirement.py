@@ -177,16 +177,16 @@ def held_watch(
     for name, value in (("sample_time", sample_time), ("angle", angle), ("cart", cart)):
         positive(name, value)
     positive("hold", hold)
-    first: list[int | None] = [None]
+    first: int | None = None  # the first sample of the stretch under way
 
     def completes(k: int, x) -> bool:
-        good = abs(wrap_angle(x[2])) < angle and abs(x[0]) < cart
-        if not good:
-            first[0] = None
+        nonlocal first
+        if not (abs(wrap_angle(x[2])) < angle and abs(x[0]) < cart):
+            first = None
             return False
-        if first[0] is None:
-            first[0] = k
-        return sample_time * k - sample_time * first[0] >= hold - 1e-9
+        if first is None:
+            first = k
+        return sample_time * k - sample_time * first >= hold - 1e-9
 
     return completes
 

@@ -54,10 +54,7 @@ def check_place_gain(answers, hidden):
     rng = rng_for(f"{ASSIGNMENT}/place/poles")
     for p in parameter_sets(f"{ASSIGNMENT}/place", hidden):
         A, B, _ = linear_model(p)
-        fastest, slowest, spacing = DRAWN_POLES
-        pole_sets = [POLES]
-        if hidden:
-            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing))
+        pole_sets = [POLES, drawn_poles(rng, *DRAWN_POLES)] if hidden else [POLES]
         for poles in pole_sets:
             K = _place_gain(answers, p, poles)
             if poles_match(np.linalg.eigvals(A - B @ K), poles):

@@ -86,10 +86,8 @@ def check_observer_gain(answers, hidden):
         A, _, C = linear_model(p)
         pole_sets = [POLES]
         if hidden:
-            fastest, slowest, spacing = DRAWN_REPEATED_POLES
-            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing, pairs=True))
-            fastest, slowest, spacing = DRAWN_FAST_POLES
-            pole_sets.append(drawn_poles(rng, fastest, slowest, spacing=spacing))
+            pole_sets.append(drawn_poles(rng, *DRAWN_REPEATED_POLES, pairs=True))
+            pole_sets.append(drawn_poles(rng, *DRAWN_FAST_POLES))
         for poles in pole_sets:
             answer = call(answers, "observer_gain", p, list(poles), context=f"for {describe(p)}")
             L = as_observer_gain(answer, f"L = observer_gain(p, poles) for {describe(p)}")

@@ -50,7 +50,7 @@ ASSIGNMENT = spec.ID
 def _unseen(label: str, n: int = 1) -> list[tuple[Params, float]]:
     """`n` unseen parameter sets, each with a sample period drawn for `label`."""
     rng = rng_for(f"{ASSIGNMENT}/{label}")
-    return [(p, float(rng.uniform(*DRAWN_PERIODS))) for p in unseen_params(rng, n)]
+    return [(p, _period(rng)) for p in unseen_params(rng, n)]
 
 
 def _where(p: Params, T: float) -> str:
@@ -145,8 +145,7 @@ def _period(rng: np.random.Generator) -> float:
 
 def other_poles(rng: np.random.Generator) -> tuple[float, ...]:
     """A pole set drawn for a hidden case (:data:`~.spec.DRAWN_POLES`)."""
-    fastest, slowest, spacing = DRAWN_POLES
-    return drawn_poles(rng, fastest, slowest, spacing=spacing)
+    return drawn_poles(rng, *DRAWN_POLES)
 
 
 @graded_check(ASSIGNMENT, "discrete_place_gain")
