@@ -277,9 +277,7 @@ def position_zero(p) -> float:
     return float(np.sqrt(3.0 * p.g / (4.0 * p.l)))
 
 
-def brysons_rule(
-    max_state: ArrayLike, max_input: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def brysons_rule(max_state: ArrayLike, max_input: float) -> tuple[NDArray[np.float64], float]:
     """LQR weights by Bryson's rule: Q = diag(1/x_i,max²), R = 1/u_max².
 
     Each term of the cost xᵀQx + uᵀRu is then one when its variable reaches the largest value
@@ -297,7 +295,8 @@ def brysons_rule(
     Returns
     -------
     Q : ndarray, shape (n, n)
-    R : ndarray, shape (1, 1)
+    R : float
+        A number, as the course passes R for its one input (``control.lqr`` takes it so).
 
     Raises
     ------
@@ -309,7 +308,7 @@ def brysons_rule(
         raise ValueError(f"max_state must hold positive values (inf allowed), got {max_state!r}")
     if isinstance(max_input, bool) or not np.isfinite(float(max_input)) or float(max_input) <= 0:
         raise ValueError(f"max_input must be a positive finite force in N, got {max_input!r}")
-    return np.diag(1.0 / x**2), np.array([[1.0 / float(max_input) ** 2]])
+    return np.diag(1.0 / x**2), 1.0 / float(max_input) ** 2
 
 
 def reference_gain(

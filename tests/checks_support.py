@@ -67,7 +67,7 @@ def simulate_feedback(p, K, x0, t):
 
 
 def catching_gain(p):
-    return lqr_gain(p, np.eye(4), 1.0)
+    return lqr_gain(p, np.diag([1.0, 1.0, 1.0, 1000.0]), 1.0)
 
 
 def simulate_saturated(p, K, x0, u_max, t):

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from checks_support import (
     _linear,
+    catching_gain,
     fails,
     lqr_gain,
     place_gain,
@@ -17,6 +21,8 @@ from scipy.integrate import solve_ivp
 from pendlab import PRESETS
 from pendlab_grader import CheckFailed
 from pendlab_grader import checks as helpers
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_closed_loop_with_u_plus_kx_is_named():
@@ -82,26 +88,46 @@ def test_catch_outcome_tells_caught_fallen_runaway_and_unsettled_apart():
     assert not helpers.converges("A", place_gain("A", [-0.3, -0.4, -0.5, -0.6]), [0, 0, 0.2, 0])
 
 
-def test_the_placed_gain_of_exercise_2_loses_the_heavy_rod_in_the_self_check():
-    # The design task is real: exercise 2's placed gain fails visibly, on preset C from 0.9 rad.
+@pytest.mark.parametrize(
+    "design",
+    [
+        lambda p: place_gain(p, [-1, -2, -3, -4]),
+        lambda p: lqr_gain(p, np.eye(4), 1.0),
+    ],
+    ids=["placed", "lqr"],
+)
+def test_both_gains_of_exercise_2_lose_the_rod_in_the_self_check(design):
+    # The design task is real: neither of exercise 2's gains earns its points, visibly.
     fails(
         "03-feedback-on-nonlinear",
         "catching_gain",
         False,
-        "preset C from φ0 = 0.9 rad: the rod falls",
-        catching_gain=lambda p: place_gain(p, [-1, -2, -3, -4]),
+        "preset A from φ0 = 1.1 rad: the rod falls",
+        catching_gain=design,
     )
 
 
+def test_the_task_states_the_range_the_grader_draws_from():
+    notebook = json.loads(
+        (ROOT / "solutions/03-feedback-on-nonlinear/03-feedback-on-nonlinear.ipynb").read_text()
+    )
+    text = " ".join(" ".join("".join(cell["source"]).split()) for cell in notebook["cells"])
+    assert helpers.unseen_in_words() in text
+
+
 @pytest.mark.slow
-def test_lqr_with_unit_weights_catches_every_parameter_set_with_a_margin():
-    # The design the solution uses must pass on every parameter set the check may draw: it
-    # catches from ±1.0 rad, beyond the task's ±0.9 rad, on the presets and 30 unseen sets.
-    sets = list(PRESETS.values()) + helpers.unseen_params(np.random.default_rng(3), 30)
+def test_the_graders_design_catches_every_parameter_set_with_a_margin():
+    # A design that meets the task must exist on every parameter set the check may draw: the
+    # grader's catches from ±1.15 rad, beyond the task's ±1.1 rad, on the presets and 60 unseen
+    # sets, while exercise 2's LQR gain loses some of them from 1.1 rad.
+    sets = list(PRESETS.values()) + helpers.unseen_params(np.random.default_rng(3), 60)
+    lost = 0
     for p in sets:
-        K = lqr_gain(p, np.eye(4), 1.0)
-        for phi0 in (1.0, -1.0):
+        K = catching_gain(p)
+        for phi0 in (1.15, -1.15, 0.5):
             assert helpers.converges(p, K, [0.0, 0.0, phi0, 0.0]), (p, phi0)
+        lost += not helpers.converges(p, lqr_gain(p, np.eye(4), 1.0), [0.0, 0.0, 1.1, 0.0])
+    assert lost >= 10
 
 
 def test_wrong_sign_gains_are_named_on_the_nonlinear_model():

@@ -136,14 +136,14 @@ def test_a_run_that_goes_on_after_the_rod_fell_is_told_to_stop_there():
         X = solve_ivp(rhs, (t[0], t[-1]), x0, t_eval=t, rtol=1e-8, atol=1e-10).y
         return X, np.clip(-(np.asarray(K) @ X)[0], -u_max, u_max)
 
-    run("04-saturation", "simulate_saturated", False, simulate_saturated=no_event)
-    fails(
-        "04-saturation",
-        "simulate_saturated",
-        True,
-        "the rod falls .* but your run goes on to the end of t: stop it",
-        simulate_saturated=no_event,
-    )
+    for hidden in (False, True):  # the self-check has a start that falls too
+        fails(
+            "04-saturation",
+            "simulate_saturated",
+            hidden,
+            "the rod falls .* but your run goes on to the end of t: stop it",
+            simulate_saturated=no_event,
+        )
 
 
 def test_a_run_that_stops_before_the_rod_falls_is_named():

@@ -163,7 +163,8 @@ def test_sensitivity_bound_holds_for_a_controller_on_position():
 def test_brysons_rule():
     Q, R = brysons_rule([0.5, np.inf, 0.1, 1.0], 10.0)
     assert np.allclose(np.diag(Q), [4.0, 0.0, 100.0, 1.0])
-    assert np.allclose(R, 0.01)
+    assert isinstance(R, float)  # a number, as the tasks pass R
+    assert np.isclose(R, 0.01)
     assert np.isclose(np.array([0.1, 0, 0.1, 0]) @ Q @ np.array([0.1, 0, 0.1, 0]), 0.04 + 1.0)
     with pytest.raises(ValueError, match="max_state"):
         brysons_rule([0.5, 0.0, 0.1, 1.0], 10.0)

@@ -168,8 +168,33 @@ MESSAGES = [
     (
         "03-feedback-on-nonlinear",
         "catching_gain",
-        ("return lqr_gain(p, np.eye(4), 1.0)", "return place_gain(p, [-1, -2, -3, -4])"),
-        "preset C from φ0 = 0.9 rad: the rod falls",
+        (
+            "return lqr_gain(p, np.diag([1.0, 1.0, 1.0, 1000.0]), 1.0)",
+            "return place_gain(p, [-1, -2, -3, -4])",
+        ),
+        "preset A from φ0 = 1.1 rad: the rod falls",
+    ),
+    (
+        "03-feedback-on-nonlinear",
+        "catching_gain",
+        (
+            "return lqr_gain(p, np.diag([1.0, 1.0, 1.0, 1000.0]), 1.0)",
+            "return lqr_gain(p, np.eye(4), 1.0)",
+        ),
+        "preset A from φ0 = 1.1 rad: the rod falls",
+    ),
+    (
+        "04-saturation",
+        "simulate_saturated",
+        ("t_eval=t, rtol=1e-8, atol=1e-10, events=falls)", "t_eval=t, rtol=1e-8, atol=1e-10)"),
+        "the rod falls for preset A, the place gain and u_max = 2 N, but your run goes on to the "
+        "end of t",
+    ),
+    (
+        "04-saturation",
+        "simulate_saturated",
+        ("return np.pi / 2 - abs(x[2])", "return 1.0 - abs(x[2])"),
+        "does not stop where the rod falls",
     ),
     (
         "04-saturation",
@@ -363,7 +388,7 @@ def test_a_broken_function_that_is_not_called_is_not_blamed():
     exec(
         "def catching_gain(p):\n"
         "    sys = pendlab.linearize(p)\n"
-        "    return control.lqr(sys.A, sys.B, np.eye(4), 1.0)[0]\n",
+        "    return control.lqr(sys.A, sys.B, np.diag([1.0, 1.0, 1.0, 1000.0]), 1.0)[0]\n",
         namespace,
     )
     assert outcome("03-feedback-on-nonlinear", "catching_gain", namespace).startswith("✓")

@@ -219,7 +219,7 @@ def _describe(assignment: str, grade_id: str, entry, points: float) -> str:
         extra.append(_names(entry.hidden_presets))
     if entry.unseen:
         sets = "parameter set" if entry.unseen == 1 else "parameter sets"
-        extra.append(f"{entry.unseen} unseen {sets} (masses, lengths, friction)")
+        extra.append(f"{entry.unseen} unseen {sets} ({unseen_range(assignment)})")
     if entry.hidden:
         extra.append(entry.hidden)
     text = [
@@ -256,6 +256,14 @@ HIDDEN = (
     "(a `hidden=True` self-check in your own notebook runs the visible cases only) — and "
     "other poles, weights, limits and starts. Write your functions for any `p`."
 )
+
+
+def unseen_range(assignment: str) -> str:
+    """The range the grader draws `assignment`'s unseen parameter sets from, in words."""
+    from pendlab_grader.assignments import spec
+    from pendlab_grader.checks import unseen_in_words
+
+    return getattr(spec(assignment), "UNSEEN_IN_WORDS", None) or unseen_in_words()
 
 
 def page_of(assignment: str) -> dict:

@@ -59,6 +59,7 @@ __all__ = [
     "reference_run",
     "rng_for",
     "signed",
+    "unseen_in_words",
     "unseen_params",
 ]
 
@@ -88,19 +89,34 @@ def rng_for(label: str) -> np.random.Generator:
     return keyed if keyed is not None else np.random.default_rng(zlib.crc32(label.encode()))
 
 
+#: The ranges unseen parameter sets are drawn from, uniformly: cart mass M [kg], rod mass m [kg],
+#: length l [m]; the friction b [N s/m] is absent or drawn from its range, as often.
+UNSEEN_RANGE = {"M": (0.3, 2.0), "m": (0.05, 1.5), "l": (0.2, 1.5), "b": (0.5, 8.0)}
+
+
 def unseen_params(rng: np.random.Generator, n: int) -> list[Params]:
-    """`n` parameter sets none of the presets has: other masses, lengths and frictions, the
-    presets' gravity."""
+    """`n` parameter sets none of the presets has: other masses, lengths and frictions
+    (:data:`UNSEEN_RANGE`), the presets' gravity."""
+    ranges = UNSEEN_RANGE
     return [
         Params(
-            M=rng.uniform(0.3, 2.0),
-            m=rng.uniform(0.05, 1.5),
-            l=rng.uniform(0.2, 1.5),
+            M=rng.uniform(*ranges["M"]),
+            m=rng.uniform(*ranges["m"]),
+            l=rng.uniform(*ranges["l"]),
             g=GRAVITY,
-            b=rng.choice([0.0, rng.uniform(0.5, 8.0)]),
+            b=rng.choice([0.0, rng.uniform(*ranges["b"])]),
         )
         for _ in range(n)
     ]
+
+
+def unseen_in_words() -> str:
+    """:data:`UNSEEN_RANGE` as the exercise pages and notebooks state it."""
+    r = {name: tuple(f"{v:g}" for v in bounds) for name, bounds in UNSEEN_RANGE.items()}
+    return (
+        f"M {r['M'][0]}–{r['M'][1]} kg, m {r['m'][0]}–{r['m'][1]} kg, "
+        f"l {r['l'][0]}–{r['l'][1]} m, friction b = 0 or {r['b'][0]}–{r['b'][1]} N s/m"
+    )
 
 
 def signed(rng: np.random.Generator, low: float, high: float) -> float:

@@ -79,6 +79,11 @@ def _reader(spec: Mapping[str, Any], parts: Mapping[str, Any]) -> Callable[[Any]
             return lambda value: reading.as_forces(
                 value, what, (intervals, intervals + 1), message
             )[:intervals]
+        if "per_column_of" in spec:
+            # One force per column of the states read so far (a run may stop early at a fall).
+            columns = parts[spec["per_column_of"]].shape[1]
+            message = spec["message"].replace("{columns}", str(columns))
+            return lambda value: reading.as_forces(value, what, (columns,), message)
         return lambda value: reading.as_forces(value, what, tuple(spec["sizes"]), spec["message"])
     if kind == "poles":
         return lambda value: reading.as_poles(value, what, spec.get("count", 4))
@@ -170,6 +175,10 @@ def _close(judged: Judged, c: Mapping[str, Any]) -> bool:
     expected = np.asarray(judged.value(c["to"]))
     if c.get("columns") == "of_answer" and expected.ndim == 2:
         expected = expected[:, : actual.shape[-1]]
+    elif c.get("columns") == "common" and expected.ndim == 2 and actual.ndim == 2:
+        # A run that stopped at a fall, against the recorded one up to its fall.
+        common = min(actual.shape[-1], expected.shape[-1])
+        actual, expected = actual[:, :common], expected[:, :common]
     if actual.shape != expected.shape:
         return False
     tolerance = c["tolerance"]

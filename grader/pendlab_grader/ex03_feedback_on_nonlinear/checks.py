@@ -123,10 +123,11 @@ def check_simulate_feedback(answers, hidden):
         )
 
 
-#: The starts the design must catch, at rest at the origin: from 0.9 rad the placed gain of
-#: exercise 2 loses the heavy rod of preset C, while LQR with Q = I, R = 1 catches it from
-#: ±1.0 rad on every preset and on unseen parameters (tests/test_checks.py).
-DESIGN_ANGLES = (0.5, 0.9, -0.9)
+#: The starts the design must catch, at rest at the origin. From 1.1 rad both gains of exercise 2
+#: lose the rod of preset A (the placed one loses every preset's), so the design has to be the
+#: student's own; a design that catches these starts on every preset and over the whole unseen
+#: range exists (tests/test_ex03_checks.py).
+DESIGN_ANGLES = (0.5, 1.1, -1.1)
 
 
 @graded_check(ASSIGNMENT, "catching_gain")

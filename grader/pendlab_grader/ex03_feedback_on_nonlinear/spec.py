@@ -28,7 +28,7 @@ CELLS = {
     "catching_gain": Cell(
         points=2,
         names=("catching_gain",),
-        description="catching_gain(p) catches the nonlinear pendulum from |φ0| = 0.9 rad",
+        description="catching_gain(p) catches the nonlinear pendulum from |φ0| = 1.1 rad",
     ),
 }
 
@@ -70,8 +70,8 @@ PAGE = {
         hidden_presets=("B",),
         unseen=2,
         runs=(
-            "`catching_gain(p)` in the grader's nonlinear model from φ0 = 0.5, 0.9 and "
-            "−0.9 rad, at rest"
+            "`catching_gain(p)` in the grader's nonlinear model from φ0 = 0.5, 1.1 and "
+            "−1.1 rad, at rest, where both gains of exercise 2 lose the rod of preset A"
         ),
         hidden="",
         against=f"A − BK must be stable and each run {caught_in_words()}",

@@ -22,7 +22,7 @@ from ..checks import (
     unseen_params,
 )
 from . import spec
-from .spec import POLES, T_FINAL
+from .spec import FALLING_START, POLES, T_FINAL
 
 ASSIGNMENT = spec.ID
 
@@ -81,7 +81,10 @@ def _where_it_ends(x: np.ndarray, t: np.ndarray, valid: int, fell: bool, where: 
 @graded_check(ASSIGNMENT, "simulate_saturated")
 def check_simulate_saturated(answers, hidden):
     t = np.linspace(0.0, 10.0, 501)
-    cases = [(PRESETS["A"], "place", 2.0, (0.0, 0.0, 0.15, 0.0))]
+    cases = [
+        (PRESETS["A"], "place", 2.0, (0.0, 0.0, 0.15, 0.0)),
+        (PRESETS["A"], "place", 2.0, (0.0, 0.0, FALLING_START, 0.0)),
+    ]
     if hidden:
         rng = rng_for(f"{ASSIGNMENT}/simulate")
         cases += [

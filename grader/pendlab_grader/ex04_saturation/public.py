@@ -70,7 +70,69 @@ def _simulate_saturated() -> list[dict]:
         ),
     ]
     args = [p, K, x0, u_max, t]
-    return [case("simulate_saturated", args, read, steps, context=where, params=p)]
+    return [
+        case("simulate_saturated", args, read, steps, context=where, params=p),
+        _falling_start(p, K, u_max, t),
+    ]
+
+
+def _falling_start(p, K, u_max: float, t: np.ndarray) -> dict:
+    """The start of preset A from which the saturated loop loses the rod: the run must stop at
+    the fall, with fewer columns, within one time of the grader's."""
+    x0 = np.array([0.0, 0.0, ex04.FALLING_START, 0.0])
+    where = ex04._where(p, "place", u_max)
+    reference, _, fell = reference_run(p, x0, t, K=K, u_max=u_max)
+    valid = int(np.count_nonzero(np.isfinite(reference[0])))
+    if not fell or valid >= t.size - 1:  # the case is chosen so that the rod falls early
+        raise AssertionError(f"the grader's saturated loop does not lose the rod {where}")
+    reference = reference[:, :valid]
+    unsaturated, _, _ = reference_run(p, x0, t, K=K)
+    stop_at_the_fall = (
+        f"your run {where} does not stop where the rod falls, after t = {t[valid - 1]:.2f} s: "
+        "stop it at |φ| = π/2, with the event terminal"
+    )
+    read = parts(
+        "simulate_saturated should return two arrays: (X, U)",
+        part("X", reader("samples", "X of simulate_saturated", samples=t.size)),
+        part(
+            "U",
+            reader(
+                "forces",
+                "U of simulate_saturated",
+                per_column_of="X",
+                message="U has ⟨size⟩ values; expected one per column of X (⟨columns⟩)",
+            ),
+        ),
+    )
+    steps = [
+        reject(
+            f"the applied force exceeds u_max {where}",
+            {"exceeds": "U", "bound": u_max * (1 + 1e-6) + 1e-9},
+        ),
+        require(
+            f"U is not the saturated force sat(−K x) of your own run {where}",
+            close("U", law(arg(1), "X", u_max=arg(3)), within(1e-3, 1e-3 * u_max)),
+        ),
+        reject(
+            f"the rod falls {where}, but your run goes on to the end of t: stop it when the rod "
+            "falls (a terminal event at |φ| = π/2), so that fewer columns come back",
+            {"fewer_columns": "X", "than": t.size, "not": True},
+        ),
+        reject(stop_at_the_fall, {"fewer_columns": "X", "than": valid - 1}),
+        reject(stop_at_the_fall, {"fewer_columns": "X", "than": valid + 2, "not": True}),
+        accept(close("X", reference, TRAJECTORY, columns="common")),
+        reject(
+            f"your plant is driven by the unsaturated force −K x {where}: the Saturation block "
+            "belongs between the gain and the plant, so the plant gets sat(−K x)",
+            close("X", unsaturated, TRAJECTORY, columns="common"),
+        ),
+        fail(
+            f"your saturated loop {where} departs from the nonlinear model under "
+            "u = sat(−K x) — check the model, the clipping and the tolerances"
+        ),
+    ]
+    args = [p, K, x0, u_max, t]
+    return case("simulate_saturated", args, read, steps, context=where, params=p)
 
 
 def _largest_angle() -> list[dict]:

@@ -13,6 +13,9 @@ POLES = CONTROLLER_POLES
 #: How long a run lasts before "caught" is decided [s]; the notebook states the same.
 T_FINAL = 15.0
 
+#: The self-check's start from which the saturated loop of preset A loses the rod [rad].
+FALLING_START = 0.4
+
 #: The autograded test cells, by grade_id, in notebook order.
 CELLS = {
     "simulate_saturated": Cell(
@@ -41,8 +44,9 @@ PAGE = {
         hidden_presets=("B",),
         unseen=1,
         runs=(
-            "`simulate_saturated(p, K, x0, u_max, t)` for 10 s from φ0 = 0.15 rad with the "
-            "grader's gain for the poles {−1, −2, −3, −4} and u_max = 2 N"
+            "`simulate_saturated(p, K, x0, u_max, t)` for 10 s with the grader's gain for the "
+            "poles {−1, −2, −3, −4} and u_max = 2 N, from φ0 = 0.15 rad and from "
+            f"φ0 = {FALLING_START} rad, where the rod falls"
         ),
         hidden=(
             "the LQR gain (Q = I₄, R = 1), and limits and starts drawn for each submission: "

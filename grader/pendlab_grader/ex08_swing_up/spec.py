@@ -13,6 +13,11 @@ ID = "08-swing-up"
 WEIGHTS = BALANCING_WEIGHTS
 #: How many unseen parameter sets the hidden cases draw from exercise 8's range.
 UNSEEN = 3
+#: That range, as the exercise page states it (:data:`pendlab_grader.swing_up.PARAMETER_RANGE`).
+UNSEEN_IN_WORDS = (
+    "M 0.3–1 kg, m 0.1–0.5 kg, l 0.5–1.5 m, friction b 0–10 N s/m, the range on which the "
+    "chapter's reference design meets the requirement"
+)
 
 #: The autograded test cells, by grade_id, in notebook order.
 CELLS = {
