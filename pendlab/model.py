@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import kernel
 from .params import Params, as_params
+from .withholding import require_available
 
 __all__ = [
     "EQUILIBRIA",
@@ -163,6 +164,7 @@ def energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
     float or ndarray of shape (N,)
         The energy [J].
     """
+    require_available("energy", helper=True)
     p = as_params(p)
     x = _state(x)
     e = np.asarray(kernel.energy(p.M, p.m, p.l, p.g, x[1], x[2], x[3], np.cos), dtype=float)

@@ -26,6 +26,7 @@ from scipy.linalg import expm
 
 from . import model
 from .params import as_params
+from .withholding import require_available
 
 __all__ = [
     "DiscreteLuenbergerObserver",
@@ -75,6 +76,7 @@ def luenberger_gain(A: ArrayLike, C: ArrayLike, poles: ArrayLike) -> NDArray[np.
         matrix [C; CA; …; CAⁿ⁻¹] is below n, so some poles of A − LC cannot move), or if the
         poles cannot be placed otherwise (python-control's reason).
     """
+    require_available("observer.luenberger_gain", helper=True)
     A = np.asarray(A, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise ValueError(f"A must be square, got shape {A.shape}")
@@ -130,6 +132,7 @@ def kalman_gain(
     ndarray, shape (n, p)
         L of the observer x̂' = A x̂ + B u + L (y − C x̂).
     """
+    require_available("observer.kalman_gain", helper=True)
     A = np.asarray(A, dtype=float)
     C = np.asarray(C, dtype=float)
     n = A.shape[0]

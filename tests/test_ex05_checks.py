@@ -11,6 +11,7 @@ from checks_support import (
     run,
 )
 
+import pendlab
 from pendlab_grader import checks as helpers
 
 
@@ -136,4 +137,19 @@ def test_observability_matrix_transposed_is_named():
         False,
         "transpose",
         observability_matrix=lambda p: observability_matrix(p).T,
+    )
+
+
+def test_an_observer_gain_taken_from_pendlabs_helper_is_told_to_compute_it():
+    def delegated(p, poles):
+        sys = pendlab.linearize(p)
+        return pendlab.observer.luenberger_gain(sys.A, sys.C, poles)
+
+    fails(
+        "05-observer",
+        "observer_gain",
+        False,
+        r"pendlab\.observer\.luenberger_gain is not available here: exercise 5 asks you to "
+        "compute the observer gain yourself",
+        observer_gain=delegated,
     )

@@ -198,3 +198,17 @@ def test_block_diagram_routes_pass():
     exec(block_diagrams.SIMULATE_OUTPUT_FEEDBACK, namespace)
     run("04-saturation", "simulate_saturated", True, **namespace)
     run("06-output-feedback", "simulate_output_feedback", False, **namespace)
+
+
+def test_a_kalman_gain_taken_from_pendlabs_helper_is_told_to_compute_it():
+    def delegated(p, QN, RN):
+        sys = pendlab.linearize(p)
+        return pendlab.observer.kalman_gain(sys.A, sys.C, QN, RN, G=sys.B)
+
+    fails(
+        "06-output-feedback",
+        "kalman_gain",
+        False,
+        r"pendlab\.observer\.kalman_gain is not available here: exercise 6 asks you to compute",
+        kalman_gain=delegated,
+    )

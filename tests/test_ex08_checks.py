@@ -150,6 +150,18 @@ def test_the_reference_design_of_the_book_is_withheld_while_graded():
     fails("rod_energy", "write the swing-up yourself", space)
 
 
+def test_the_rods_energy_taken_from_pendlabs_helper_is_told_to_write_it():
+    # With the cart at rest the whole system's energy is the rod's.
+    space = namespace()
+    exec(
+        "import pendlab\n"
+        "def rod_energy(x, p):\n"
+        "    return pendlab.energy([0.0, 0.0, x[2], x[3]], p)\n",
+        space,
+    )
+    fails("rod_energy", r"pendlab\.energy is not available here: exercise 8 asks you to", space)
+
+
 # -- the replay of a run the grader did not see ----------------------------------------------
 
 

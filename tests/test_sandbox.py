@@ -304,6 +304,23 @@ def test_calls_return_plain_data_and_errors_keep_their_names():
             ns["gain"](object(), [])
 
 
+@pytest.mark.process
+def test_a_call_can_withhold_a_helper_and_leave_the_simulation_available():
+    cells = [
+        "import pendlab\n"
+        "def energy_of(x):\n    return pendlab.energy(x, 'A')\n"
+        "def steps_of(x):\n    return pendlab.simulate('A', x, 0.1).t.size\n"
+    ]
+    with Sandbox(cells, limits=LIMITS, timeouts=FAST, hooks=CHILD_HOOKS) as box:
+        ns = box.namespace()
+        rules = {"bind": {}, "withhold": {"energy": "write the rod's energy yourself"}}
+        with pytest.raises(StudentError, match=r"pendlab\.energy is not available here: write"):
+            ns.call("energy_of", [[0.0, 0.0, 0.1, 0.0]], **rules)
+        assert ns.call("steps_of", [[0.0, 0.0, 0.1, 0.0]], **rules) > 1
+        # outside that call the helper is back
+        assert ns.call("energy_of", [[0.0, 0.0, 0.0, 0.0]], bind={}, withhold=None) > 0
+
+
 @pytest.mark.slow
 def test_a_returned_function_stays_in_the_child_and_runs_under_its_calls_rules(
     tmp_path, monkeypatch

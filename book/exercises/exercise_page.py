@@ -26,6 +26,7 @@ import yaml
 from IPython.display import Markdown
 
 from pendlab import publishing
+from pendlab.withholding import SIMULATION
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -232,11 +233,15 @@ def _describe(assignment: str, grade_id: str, entry, points: float) -> str:
     if entry.uses:
         uses = " or ".join(f"`{name}`" for name in entry.uses)
         text.append(f"Where it calls your {uses}, the grader's version stands in.")
-    loops = [name for name in names if name in record["withheld"]]
+    rules = [record["withheld"][name] for name in names if name in record["withheld"]]
+    loops = [r for r in rules if isinstance(r, str) or SIMULATION in r]
+    helpers = [f"`pendlab.{h}`" for r in rules if not isinstance(r, str) for h in r if h != SIMULATION]
     if loops and record["design_is_yours"]:
         text.append("`pendlab.simulate` is unavailable while it runs: the design is yours.")
     elif loops:
         text.append("`pendlab.simulate` is unavailable while it runs: the loop is yours.")
+    if helpers:
+        text.append(f"{' and '.join(helpers)} is unavailable while it runs: compute it yourself.")
     return " ".join(text)
 
 

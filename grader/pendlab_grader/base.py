@@ -96,7 +96,7 @@ class Answers:
             name,
             args,
             bind=reference.served(self.assignment, reference.others(self.assignment, name)),
-            withhold=reference.loop_message(self.assignment, name),
+            withhold=reference.withheld_rules(self.assignment, name),
             returns_function=returns_function,
         )
 

@@ -24,6 +24,8 @@ import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from pendlab.withholding import SIMULATION
+
 from .answering import OutOfTime, ReferenceUnavailable, _deadline
 from .assignments import ASSIGNMENTS, module_of, spec
 from .sandbox.hooks import ChildHooks
@@ -38,6 +40,7 @@ __all__ = [
     "loop_message",
     "others",
     "served",
+    "withheld_rules",
 ]
 
 #: The grader's version of every graded function, per assignment.
@@ -68,6 +71,17 @@ OWN_DESIGN: dict[str, str] = {
     for assignment in ASSIGNMENTS
     if hasattr(spec(assignment), "OWN_DESIGN")
 }
+
+
+def withheld_rules(assignment: str, name: str) -> str | dict[str, str] | None:
+    """What is withheld while `name` of `assignment` is checked (:func:`pendlab.withholding.
+    withheld`'s rules): the simulation's message for a loop, a mapping where pendlab's helpers
+    that compute the graded quantity are withheld too, or None."""
+    loop = loop_message(assignment, name)
+    helpers = getattr(spec(assignment), "WITHHELD_HELPERS", {}).get(name)
+    if not helpers:
+        return loop
+    return {**({SIMULATION: loop} if loop else {}), **helpers}
 
 
 def loop_message(assignment: str, name: str) -> str | None:

@@ -38,13 +38,14 @@ class Runner(Protocol):
         args: Sequence[Any],
         *,
         bind: Mapping[str, Served],
-        withhold: str | None,
+        withhold: str | Mapping[str, str] | None,
         returns_function: bool = False,
     ) -> Any:
         """Call the student's `name` with `args`, the functions of `bind` standing in for the
-        student's of the same names and, if `withhold` is given, pendlab's simulation withheld
-        with that message. With `returns_function`, a function it returns is returned so that
-        each of its calls runs under the same rules."""
+        student's of the same names and, if `withhold` is given, what it names withheld (the
+        rules of :func:`pendlab.withholding.withheld`: the simulation's message, or a
+        mapping). With `returns_function`, a function it returns is returned so that each of
+        its calls runs under the same rules."""
 
     def fresh(self) -> Runner:
         """A runner of the same submission in which nothing of the calls so far survives."""
@@ -66,7 +67,7 @@ class LocalRunner:
         args: Sequence[Any],
         *,
         bind: Mapping[str, Served],
-        withhold: str | None,
+        withhold: str | Mapping[str, str] | None,
         returns_function: bool = False,
     ) -> Any:
         function = self._namespace[name]
@@ -87,7 +88,7 @@ class LocalRunner:
         function: Callable[..., Any],
         args: Sequence[Any],
         bind: Mapping[str, Served],
-        withhold: str | None,
+        withhold: str | Mapping[str, str] | None,
     ) -> Any:
         from pendlab.simulation import withheld
 

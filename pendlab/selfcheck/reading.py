@@ -101,9 +101,10 @@ def call(
         ) from None
 
 
-#: Errors that state a rule of the exercise rather than a bug: pendlab's simulation withheld
-#: while a loop is checked, the grader's versions refusing to stand in for an answer.
-_GRADER_RULES = ("SimulationWithheld", "ReferenceUnavailable")
+#: Errors that state a rule of the exercise rather than a bug: pendlab's simulation (or a helper)
+#: withheld while a loop (or that quantity) is checked, the grader's versions refusing to stand
+#: in for an answer.
+_GRADER_RULES = ("SimulationWithheld", "Withheld", "ReferenceUnavailable")
 
 
 def as_array(value: Any, what: str, *, shape: tuple[int, ...] | None = None) -> NDArray:

@@ -34,7 +34,8 @@ HIDDEN_NOTICE = (
 class StudentAnswers:
     """The student's functions as a self-check calls them (:class:`pendlab.selfcheck.reading.
     Answers`): looked up in the notebook's namespace, each call made with pendlab's simulation
-    withheld where the exercise asks for the loop to be built (:func:`pendlab.simulation.withheld`).
+    withheld where the exercise asks for the loop to be built, and the helpers that compute a
+    graded quantity withheld while it is graded (:func:`pendlab.withholding.withheld`).
 
     Parameters
     ----------
@@ -42,8 +43,9 @@ class StudentAnswers:
         The notebook's globals.
     names : iterable of str
         The names the check may look up.
-    withheld : mapping of str to str
-        For the functions that build a loop, what pendlab's simulation says while they run.
+    withheld : mapping
+        For the functions that build a loop or compute what a helper would, the rules of
+        :func:`pendlab.withholding.withheld` while they run.
     """
 
     def __init__(self, namespace: Mapping[str, Any], names: Iterable[str], withheld: Mapping):

@@ -8,17 +8,19 @@ The modules, one idea each:
 - :mod:`~pendlab.simulation.laws`: the control law u = law(t, x) and the Saturation block;
 - ``closed_loop``: the loops' right-hand sides, all on :func:`pendlab.kernel.rates`;
 - ``engine`` and ``fixed_step``: the adaptive engine and the fixed-step batch integrator;
-- ``records`` (:class:`pendlab.Simulation`, :class:`pendlab.SimulationBatch`), ``validation``
-  and :mod:`~pendlab.simulation.withholding`: the results, the argument checks, and withholding
-  the simulation while an exercise asks for the loop to be built.
+- ``records`` (:class:`pendlab.Simulation`, :class:`pendlab.SimulationBatch`) and
+  ``validation``: the results and the argument checks.
+
+While an exercise asks for the loop to be built, the simulation is withheld
+(:mod:`pendlab.withholding`; :func:`withheld` is re-exported here).
 """
 
+from ..withholding import SimulationWithheld, withheld
 from .batch import region_of_attraction, simulate_many
 from .laws import ControlLaw, ControllerError
 from .records import Simulation, SimulationBatch
 from .reference import ReferenceRun, Stops, reference_run
 from .single import simulate
-from .withholding import SimulationWithheld, withheld
 
 __all__ = [
     "ControlLaw",

@@ -13,12 +13,12 @@ from numpy.typing import ArrayLike, NDArray
 from .. import criteria
 from ..feedback import check_u_max
 from ..params import Params, as_params
+from ..withholding import require_available
 from .engine import Bounds
 from .fixed_step import integrate_batch
 from .laws import ControlLaw
 from .records import SimulationBatch
 from .validation import batch_states, positive
-from .withholding import require_available
 
 __all__ = ["region_of_attraction", "simulate_many"]
 

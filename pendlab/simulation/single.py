@@ -23,12 +23,12 @@ from scipy import integrate
 from ..feedback import check_u_max
 from ..observer import as_observer
 from ..params import Params, as_params
+from ..withholding import require_available
 from .closed_loop import Run
 from .engine import METHODS, Bounds, Engine
 from .laws import ControlLaw
 from .records import Simulation
 from .validation import positive, standard_deviation, state0
-from .withholding import require_available
 
 __all__ = ["simulate"]
 

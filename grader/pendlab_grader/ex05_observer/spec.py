@@ -38,6 +38,17 @@ CELLS = {
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset()
 
+#: pendlab's helpers that compute a graded quantity, withheld while that function is graded: the
+#: exercise asks for it to be computed, not looked up (graded name → {helper: what it says}).
+WITHHELD_HELPERS = {
+    "observer_gain": {
+        "observer.luenberger_gain": (
+            "exercise 5 asks you to compute the observer gain yourself — by duality, with "
+            "control.place on (Aᵀ, Cᵀ), as the chapter on observers shows"
+        )
+    }
+}
+
 #: What each graded cell runs and what it is judged by, as the exercise page says it, in
 #: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
 PAGE = {

@@ -60,6 +60,17 @@ CELLS = {
 #: withheld while they are checked, since the exercise asks for the loop to be built.
 LOOP_FUNCTIONS = frozenset({"simulate_output_feedback"})
 
+#: pendlab's helpers that compute a graded quantity, withheld while that function is graded: the
+#: exercise asks for it to be computed, not looked up (graded name → {helper: what it says}).
+WITHHELD_HELPERS = {
+    "kalman_gain": {
+        "observer.kalman_gain": (
+            "exercise 6 asks you to compute the Kalman gain yourself — with control.lqe, as the "
+            "chapter on observers shows"
+        )
+    }
+}
+
 #: What each graded cell runs and what it is judged by, as the exercise page says it, in
 #: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
 PAGE = {

@@ -75,6 +75,17 @@ OWN_DESIGN = (
     "run are not available while your functions are graded"
 )
 
+#: pendlab's helpers that compute a graded quantity, withheld while that function is graded: the
+#: exercise asks for it to be computed, not looked up (graded name → {helper: what it says}).
+WITHHELD_HELPERS = {
+    "rod_energy": {
+        "energy": (
+            "exercise 8 asks you to write the rod's energy yourself — pendlab.energy is the "
+            "whole system's, cart included"
+        )
+    }
+}
+
 #: What each graded cell runs and what it is judged by, as the exercise page says it, in
 #: notebook order (the cells graded by hand too); the page checks it against runs of the checks.
 PAGE = {

@@ -88,7 +88,7 @@ def _recorded(assignment: str) -> str:
             }
         )
     functions = reference.REFERENCES.get(assignment, {})
-    withheld = {name: reference.loop_message(assignment, name) for name in functions}
+    withheld = {name: reference.withheld_rules(assignment, name) for name in functions}
     data = {
         "assignment": assignment,
         "about": ABOUT,

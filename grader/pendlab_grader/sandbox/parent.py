@@ -141,7 +141,7 @@ class SandboxNamespace(Mapping[str, Any]):
         args: Sequence[Any],
         *,
         bind: Mapping[str, Served],
-        withhold: str | None,
+        withhold: str | Mapping[str, str] | None,
         returns_function: bool = False,
     ) -> Any:
         """Call ``name`` in the child with the grader's versions of the functions in `bind` in

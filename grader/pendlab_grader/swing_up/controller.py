@@ -37,8 +37,8 @@ from pendlab.feedback import as_gain
 from pendlab.model import dynamics, energy, equilibrium, linear_matrices
 from pendlab.params import Params, as_params
 from pendlab.simulation.validation import positive
-from pendlab.simulation.withholding import require_available
 from pendlab.swing_up.states import SAMPLE_TIME, U_MAX, _limit, _one_state, _states, wrap_angle
+from pendlab.withholding import require_available
 
 __all__ = [
     "SwingUpController",
