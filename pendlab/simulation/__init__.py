@@ -12,7 +12,7 @@ The modules, one idea each:
   ``validation``: the results and the argument checks.
 
 While an exercise asks for the loop to be built, the simulation is withheld
-(:mod:`pendlab.withholding`; :func:`withheld` is re-exported here).
+(:mod:`pendlab.withholding`; :func:`~pendlab.withholding.withheld` is re-exported here).
 """
 
 from ..withholding import SimulationWithheld, withheld

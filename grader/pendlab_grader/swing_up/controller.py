@@ -32,9 +32,10 @@ import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from pendlab import kernel
 from pendlab.design import BALANCING_WEIGHTS
 from pendlab.feedback import as_gain
-from pendlab.model import dynamics, energy, equilibrium, linear_matrices
+from pendlab.model import dynamics, equilibrium, linear_matrices
 from pendlab.params import Params, as_params
 from pendlab.simulation.validation import positive
 from pendlab.swing_up.states import SAMPLE_TIME, U_MAX, _limit, _one_state, _states, wrap_angle
@@ -59,7 +60,8 @@ def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
 
     The kinetic energy of the uniform rod turning about the pivot (moment of inertia
     (4/3) m l²) and its potential energy, zero at the pivot's height: the total energy of
-    :func:`pendlab.model.energy` with the cart at rest, v = 0, which is how it is computed.
+    :func:`pendlab.model.energy` with the cart at rest, v = 0, computed by the same generated
+    kernel.
     It leaves out what the cart's motion adds, the part the cart's force changes directly;
     along a motion dE/dt = −m l v̇ ω cos φ, from (10).
 
@@ -84,9 +86,10 @@ def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
 
 
 def _rod_energy(x: NDArray[np.float64], p: Params) -> NDArray[np.float64] | float:
-    at_rest = x.copy()
-    at_rest[1] = 0.0
-    return energy(at_rest, p)
+    # The generated kernel's energy, not pendlab.energy: that one is withheld while a student's
+    # rod_energy is graded, and the grader's own stands in beside it.
+    e = np.asarray(kernel.energy(p.M, p.m, p.l, p.g, 0.0, x[2], x[3], np.cos), dtype=float)
+    return e.item() if x.ndim == 1 else e
 
 
 def upright_energy(p: Params | str) -> float:
