@@ -35,6 +35,7 @@ __all__ = [
     "LOOP_FUNCTIONS",
     "OWN_DESIGN",
     "REFERENCES",
+    "WITHHELD_HELPERS",
     "OutOfTime",
     "ReferenceUnavailable",
     "loop_message",
@@ -65,6 +66,14 @@ CHILD_HOOKS = ChildHooks(
     where="pendlab.selfcheck.frames:where_raised",
 )
 
+#: pendlab's helpers withheld while a function computing the same quantity is graded, per
+#: assignment: graded name → {helper's public name: what it says}.
+WITHHELD_HELPERS: dict[str, dict[str, dict[str, str]]] = {
+    assignment: spec(assignment).WITHHELD_HELPERS
+    for assignment in ASSIGNMENTS
+    if hasattr(spec(assignment), "WITHHELD_HELPERS")
+}
+
 #: What the withheld functions say where an exercise asks for more than a loop.
 OWN_DESIGN: dict[str, str] = {
     assignment: spec(assignment).OWN_DESIGN
@@ -78,7 +87,7 @@ def withheld_rules(assignment: str, name: str) -> str | dict[str, str] | None:
     withheld`'s rules): the simulation's message for a loop, a mapping where pendlab's helpers
     that compute the graded quantity are withheld too, or None."""
     loop = loop_message(assignment, name)
-    helpers = getattr(spec(assignment), "WITHHELD_HELPERS", {}).get(name)
+    helpers = WITHHELD_HELPERS.get(assignment, {}).get(name)
     if not helpers:
         return loop
     return {**({SIMULATION: loop} if loop else {}), **helpers}
