@@ -14,7 +14,7 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: check test book pdf lint bench clean help grade release grade-parallel export feedback \
+.PHONY: check test book pdf lint bench bench-full clean help grade release grade-parallel export feedback \
 	roster cluster-certificates
 
 help:
@@ -22,7 +22,7 @@ help:
 	@echo "make test    lint and run the test suite"
 	@echo "make book    build the HTML book into _build/html"
 	@echo "make pdf     build the book as a PDF into _build/latex/pendlab.pdf (xelatex)"
-	@echo "make bench   run the benchmarks in bench/"
+	@echo "make bench   run the benchmarks in bench/ (quick sizes; make bench-full: all)"
 	@echo "make release regenerate exercises/ from solutions/ (nbgrader generate_assignment)"
 	@echo "make grade SUBMISSIONS=path   autograde a folder or LMS zip of submissions"
 	@echo "make grade-parallel [ASSIGNMENTS=...] [JOBS=n]   autograde submitted/ over all cores"
@@ -78,8 +78,14 @@ pdf: $(STAMP) $(BOOK_INPUTS_STAMP)
 	$(BIN)/jupyter-book build book --config _config.yml --path-output . --builder pdflatex \
 		--warningiserror --nitpick --keep-going
 
+# make bench: the quick sizes (a class of 2 students, the process-per-submission baseline on one
+# of them); make bench-full: the class of 48 notebooks graded every way.
 bench: $(STAMP)
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
+
+bench-full: $(STAMP)
+	@for script in bench/*.py; do echo "== $$script"; \
+		$(BIN)/python $$script $$(grep -q -- '--full' $$script && echo --full) || exit 1; done
 
 # The exercises: exercises/ is generated from solutions/; grading goes through one script.
 # The course secret the hidden cases are drawn from (.pendlab-grading-secret, mode 600,

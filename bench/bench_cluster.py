@@ -12,8 +12,8 @@
    batch (connecting, checking the workers, the gradebook), c the scheduler's cost per task;
    it predicts the 2-worker run from the 1-worker one, and the time of a larger class.
 
-Run: ``python bench/bench_cluster.py [--students N] [--tasks M] [--assignments ID ...]``
-(``make bench`` runs it with the others).
+Run: ``python bench/bench_cluster.py [--full] [--students N] [--tasks M] [--assignments ID ...]``;
+a class of 2 students (``make bench``), of 6 with ``--full`` (``make bench-full``).
 """
 
 from __future__ import annotations
@@ -63,10 +63,12 @@ def scheduler_cost(client, tasks: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--students", type=int, default=6)
+    parser.add_argument("--students", type=int, default=None, help="class size (2; full: 6)")
+    parser.add_argument("--full", action="store_true", help="the class of 48 notebooks")
     parser.add_argument("--tasks", type=int, default=200, help="empty tasks for the overhead")
     parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
     args = parser.parse_args()
+    args.students = args.students or (6 if args.full else 2)
     grading.ONLY.extend(args.assignments)
     from pendlab_grader.classgrading import grade_class
     from pendlab_grader.classgrading.certificates import make_certificates

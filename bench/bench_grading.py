@@ -12,8 +12,10 @@
    that has imported the course). Goals: one worker ≥ 3× faster than a process per
    submission; on 2 cores ≥ 1.6× faster than one worker; the same scores all three ways.
 
-Run: ``python bench/bench_grading.py [--students N] [--repeat R] [--assignments ID ...]
-[--no-class]`` (``make bench`` runs it all).
+Run: ``python bench/bench_grading.py [--full] [--students N] [--baseline-students B]
+[--repeat R] [--assignments ID ...] [--no-class]``. By default (``make bench``) the class has 2
+students and the process-per-submission baseline grades 1 of them, compared a notebook at a
+time; ``--full`` (``make bench-full``) grades the class of 6 students, 48 notebooks, every way.
 """
 
 from __future__ import annotations
@@ -173,12 +175,17 @@ def one_student(tmp: Path, repeat: int) -> None:
         )
 
 
-def one_process_per_submission(course: Path) -> tuple[float, dict[tuple[str, str], float]]:
-    """The batch as it was first written: one ``nbgrader autograde`` process per submission."""
+def one_process_per_submission(
+    course: Path, students: int
+) -> tuple[float, dict[tuple[str, str], float]]:
+    """The batch as it was first written: one ``nbgrader autograde`` process per submission, for
+    the first `students` students of the class (the baseline costs seconds a notebook, so a
+    quick run times a part of the class and compares per notebook)."""
     from nbgrader.api import Gradebook
 
+    graded = sorted(p.name for p in (course / "submitted").iterdir())[:students]
     started = time.perf_counter()
-    for student in sorted(p.name for p in (course / "submitted").iterdir()):
+    for student in graded:
         for assignment in assignments():
             nbgrader(course, "autograde", assignment, "--student", student, "--force")
     seconds = time.perf_counter() - started
@@ -187,14 +194,16 @@ def one_process_per_submission(course: Path) -> tuple[float, dict[tuple[str, str
             (a, s.student.id): float(s.score)
             for a in assignments()
             for s in gb.find_assignment(a).submissions
+            if s.student.id in graded
         }
     return seconds, scores
 
 
-def class_batch(tmp: Path, students: int) -> None:
-    """The class three ways, on one machine: a process per submission, the batch on 1 and on
-    every core. The goals: the batch on one worker ≥ 3× faster than a process per submission,
-    and on 2 cores ≥ 1.6× faster than on one, all with the same scores."""
+def class_batch(tmp: Path, students: int, baseline: int) -> None:
+    """The class three ways, on one machine: a process per submission (for the first `baseline`
+    students), the batch on 1 and on every core. The goals: the batch on one worker ≥ 3× faster
+    a notebook than a process per submission, and on 2 cores ≥ 1.6× faster than on one, all
+    with the same scores."""
     from pendlab_grader.classgrading import grade_class
 
     course = make_course(tmp / "class", plain=False)
@@ -208,20 +217,24 @@ def class_batch(tmp: Path, students: int) -> None:
             )
     notebooks = students * len(assignments())
     shutil.rmtree(course / "autograded", ignore_errors=True)
-    separate, separate_scores = one_process_per_submission(course)
+    baseline = min(baseline, students)
+    separate, separate_scores = one_process_per_submission(course, baseline)
+    separate_notebooks = baseline * len(assignments())
     results = {}
     for jobs in (1, os.cpu_count() or 1):
         shutil.rmtree(course / "autograded", ignore_errors=True)
         results[jobs] = grade_class(course, jobs=jobs, progress=None)
     one, many = results[1], results[max(results)]
-    same = separate_scores == one.scores() == many.scores()
+    same = one.scores() == many.scores() and all(
+        one.scores().get(key) == score for key, score in separate_scores.items()
+    )
     print(
         f"a class of {students} students × {len(assignments())} assignments "
         f"({notebooks} notebooks):"
     )
     print(
-        f"  one `nbgrader autograde` per submission: {separate:6.1f} s, "
-        f"{separate / notebooks:5.2f} s a notebook"
+        f"  one `nbgrader autograde` per submission ({separate_notebooks} notebooks): "
+        f"{separate:6.1f} s, {separate / separate_notebooks:5.2f} s a notebook"
     )
     for jobs, result in results.items():
         inside = sum(g.sandbox_seconds for g in result.graded)
@@ -233,9 +246,8 @@ def class_batch(tmp: Path, students: int) -> None:
             f"the sandbox's cells and checks; graded {len(result.graded) - len(result.failed)}, "
             f"failed {len(result.failed)}"
         )
-    print(
-        f"  one worker against a process per submission: {separate / one.seconds:.2f}× (goal ≥ 3)"
-    )
+    ratio = (separate / separate_notebooks) / (one.seconds / notebooks)
+    print(f"  one worker against a process per submission, a notebook: {ratio:.2f}× (goal ≥ 3)")
     print(f"  speed-up {one.seconds / many.seconds:.2f}× on {max(results)} cores (goal ≥ 1.6 on 2)")
     by_assignment = {}
     for graded in one.graded:
@@ -252,16 +264,25 @@ def class_batch(tmp: Path, students: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--students", type=int, default=6)
+    parser.add_argument("--students", type=int, default=None, help="class size (2; full: 6)")
+    parser.add_argument(
+        "--baseline-students",
+        type=int,
+        default=None,
+        help="students graded a process per submission (1; full: the whole class)",
+    )
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
     parser.add_argument("--no-class", action="store_true", help="skip the class batch")
+    parser.add_argument("--full", action="store_true", help="the class of 48 notebooks, all ways")
     args = parser.parse_args()
+    students = args.students or (6 if args.full else 2)
+    baseline = args.baseline_students or (students if args.full else 1)
     ONLY.extend(args.assignments)
     with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
         one_student(Path(tmp), args.repeat)
         if not args.no_class:
-            class_batch(Path(tmp), args.students)
+            class_batch(Path(tmp), students, baseline)
 
 
 if __name__ == "__main__":
