@@ -292,7 +292,7 @@ def plot_region_of_attraction(
     ax=None,
     title: str | None = None,
 ):
-    """Map which starts (φ0, ω0) the feedback catches: a region of attraction.
+    """Map which starts (φ(0), ω(0)) the feedback catches: a region of attraction.
 
     Parameters
     ----------
@@ -308,7 +308,7 @@ def plot_region_of_attraction(
     Returns
     -------
     matplotlib.figure.Figure
-        φ0 along the horizontal axis, ω0 along the vertical.
+        φ(0) along the horizontal axis, ω(0) along the vertical.
     """
     roa = np.asarray(roa, dtype=bool)
     phi0 = np.asarray(phi0, dtype=float).reshape(-1)
@@ -326,8 +326,8 @@ def plot_region_of_attraction(
     ax.pcolormesh(
         phi0, omega0, roa.T.astype(float), cmap=colours, vmin=0.0, vmax=1.0, shading="nearest"
     )
-    ax.set_xlabel("φ0 [rad]")
-    ax.set_ylabel("ω0 [rad/s]")
+    ax.set_xlabel("φ(0) [rad]")
+    ax.set_ylabel("ω(0) [rad/s]")
     ax.legend(
         handles=[
             Patch(color=colours(1.0), label="caught"),

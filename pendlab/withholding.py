@@ -44,8 +44,9 @@ def withheld(rules: str | Mapping[str, str] | None) -> Iterator[None]:
         :func:`pendlab.region_of_attraction` (and the grader's reference swing-up) each raise
         :class:`SimulationWithheld` with it. A mapping: the key :data:`SIMULATION` withholds the
         simulation so, and each helper's public name (``"observer.luenberger_gain"``,
-        ``"energy"``) withholds that helper, which raises :class:`Withheld` with its message.
-        ``None`` withholds nothing new.
+        ``"energy"``) withholds that helper, which raises :class:`Withheld` with its message;
+        an empty mapping withholds nothing, whatever an outer block withholds (the grader's
+        own versions run so). ``None`` withholds nothing new.
 
     Raises
     ------

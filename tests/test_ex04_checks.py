@@ -98,10 +98,14 @@ def test_the_graders_versions_refuse_to_stand_in_for_an_answer():
 
 
 def test_largest_angle_without_saturation_is_too_large():
+    from pendlab.withholding import withheld
     from pendlab_grader.ex04_saturation.checks import largest_angle as bisection
 
     def ignoring_u_max(p, K, u_max):
-        return bisection(p, K, 1e6)
+        # The grader's bisection stands for a student's own: outside the rules that withhold
+        # pendlab's loops from a student's function.
+        with withheld({}):
+            return bisection(p, K, 1e6)
 
     fails("04-saturation", "largest_angle", False, "does not catch", largest_angle=ignoring_u_max)
 
@@ -159,4 +163,21 @@ def test_a_run_that_stops_before_the_rod_falls_is_named():
         True,
         r"stops after t = .* but the rod falls after",
         simulate_saturated=early,
+    )
+
+
+def test_a_saturated_loop_that_delegates_to_the_graders_reference_run_is_told_to_build_it():
+    # pendlab.simulation.reference_run is the loop itself; it is withheld with pendlab.simulate.
+    def delegated(p, K, x0, u_max, t):
+        from pendlab.simulation import reference_run
+
+        run = reference_run(p, x0, t, K=K, u_max=u_max)
+        return run.x, np.clip(-(np.asarray(K) @ run.x)[0], -u_max, u_max)
+
+    fails(
+        "04-saturation",
+        "simulate_saturated",
+        False,
+        r"pendlab\.simulation\.reference_run is not available here: exercise 4 asks you to build",
+        simulate_saturated=delegated,
     )

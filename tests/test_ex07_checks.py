@@ -185,6 +185,23 @@ def test_a_sampled_loop_that_delegates_to_pendlab_simulate_is_told_to_build_it()
     )
 
 
+def test_a_sampled_loop_that_delegates_to_pendlabs_held_run_is_told_to_build_it():
+    def delegated(p, K, x0, T, n):
+        from pendlab.simulation.held import held_run
+
+        gain = np.asarray(K, dtype=float).reshape(4)
+        run_ = held_run(p, lambda x: -float(gain @ np.array(x)), x0, T, n)
+        return run_.x, run_.u
+
+    fails(
+        SAMPLED,
+        "simulate_sampled",
+        False,
+        r"pendlab\.simulation\.held\.held_run is not available here: exercise 7 asks you to",
+        simulate_sampled=delegated,
+    )
+
+
 def test_the_bisection_is_graded_with_the_graders_loop_and_gains():
     # A wrong loop or wrong discrete gains cost only their own points: the bisection runs with
     # the grader's versions bound in their place.
@@ -213,10 +230,14 @@ def test_wrong_sample_periods_are_named(answer, match):
 
 
 def test_a_bisection_that_keeps_the_continuous_gain_fails_the_discrete_cases():
+    from pendlab.withholding import withheld
     from pendlab_grader.ex07_sampled_control.answers import sample_period_limit
 
     def emulating(p, poles, design):
-        return sample_period_limit(p, poles, "continuous")
+        # The grader's bisection stands for a student's own, outside the rules that withhold
+        # pendlab's loops from a student's function.
+        with withheld({}):
+            return sample_period_limit(p, poles, "continuous")
 
     run(SAMPLED, "largest_sample_period", False, largest_sample_period=emulating)
     fails(

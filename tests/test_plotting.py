@@ -138,8 +138,8 @@ def test_plot_region_of_attraction_draws_the_grid_with_units():
     roa = region_of_attraction("A", K, phi0, omega0, u_max=5.0, t_final=5.0)
     fig = plot_region_of_attraction(roa, phi0, omega0, title="preset A")
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "φ0 [rad]"
-    assert ax.get_ylabel() == "ω0 [rad/s]"
+    assert ax.get_xlabel() == "φ(0) [rad]"
+    assert ax.get_ylabel() == "ω(0) [rad/s]"
     assert ax.get_title() == "preset A"
     mesh = ax.collections[0]
     np.testing.assert_array_equal(np.asarray(mesh.get_array()).reshape(3, 5), roa.T.astype(float))

@@ -80,3 +80,26 @@ def test_an_inner_block_without_rules_keeps_the_outer_ones():
 def test_rules_of_another_kind_are_refused(rules):
     with pytest.raises(TypeError, match="rules must"), withheld(rules):
         pass
+
+
+def test_an_empty_mapping_lifts_the_outer_rules_for_its_block():
+    with withheld("build it"):
+        with withheld({}):
+            assert pendlab.simulate("A", [0.0, 0.0, 0.1, 0.0], 0.1).t[-1] == pytest.approx(0.1)
+        with pytest.raises(SimulationWithheld):
+            pendlab.simulate("A", [0.0, 0.0, 0.1, 0.0], 0.1)
+
+
+def test_the_loops_inside_the_simulation_are_withheld_with_it_but_the_childs_run_is_not():
+    from pendlab.simulation import reference_run
+    from pendlab.simulation.held import forces_asked, held_run
+
+    t = np.linspace(0.0, 1.0, 11)
+    with withheld("build it"):
+        with pytest.raises(SimulationWithheld, match=r"pendlab\.simulation\.reference_run"):
+            reference_run("A", [0.0, 0.0, 0.1, 0.0], t)
+        with pytest.raises(SimulationWithheld, match=r"pendlab\.simulation\.held\.held_run"):
+            held_run(pendlab.PRESETS["A"], lambda x: 0.0, [0.0, 0.0, 0.1, 0.0], 0.1, 5)
+        # the sandbox's run of a returned controller happens inside its call's rules
+        forces = forces_asked(lambda x: 0.0, pendlab.PRESETS["A"], [0.0] * 4, 0.1, 5, 2.0, True)
+        assert forces.shape == (5,)

@@ -26,7 +26,7 @@ import yaml
 from IPython.display import Markdown
 
 from pendlab import publishing
-from pendlab.withholding import SIMULATION
+from pendlab.withholding import SIMULATION, withheld
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -153,7 +153,10 @@ def _recorded(assignment: str, grade_id: str, hidden: bool) -> tuple[set[str], i
     def spy(function: Callable) -> Callable:
         def recording(*args):
             seen.extend(a for a in args if isinstance(a, Params))
-            return function.__wrapped__(*args)  # the reference itself, outside its guard
+            # The reference itself, outside its guard and outside the rules that withhold
+            # pendlab's loops and helpers from a student's function.
+            with withheld({}):
+                return function.__wrapped__(*args)
 
         return recording
 

@@ -109,8 +109,13 @@ class LocalRunner:
 
 
 def _stand_in(name: str, run: Served) -> Callable[..., Any]:
+    from pendlab.simulation import withheld
+
     def stand_in(*args: Any, **kwargs: Any) -> Any:
-        return run(list(args), dict(kwargs), math.inf)
+        # The grader's version runs outside the rules that withhold pendlab's simulation from
+        # the student's function, as it does in the grading process when a child asks for it.
+        with withheld({}):
+            return run(list(args), dict(kwargs), math.inf)
 
     stand_in.__name__ = stand_in.__qualname__ = name
     return stand_in

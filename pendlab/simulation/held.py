@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from .. import kernel
 from ..model import coefficients
 from ..params import Params
+from ..withholding import require_available
 from .laws import ControllerError, one_force
 from .reference import Stops
 
@@ -135,6 +136,13 @@ def held_run(
     ValueError
         If the controller returns anything but one finite number.
     """
+    require_available("simulation.held.held_run")
+    return _held_run(p, controller, x0, sample_time, n, u_max, delay, stops, until)
+
+
+def _held_run(p, controller, x0, sample_time, n, u_max=None, delay=0, stops=None, until=None):
+    """:func:`held_run` where it runs a student's controller for the grader (the sandbox's
+    loop), inside the rules that withhold the simulation from the student's own code."""
     stops = Stops() if stops is None else stops
     c = coefficients(p)
     steps = max(1, math.ceil(sample_time / MAX_STEP - 1e-9))
@@ -184,8 +192,10 @@ def forces_asked(
     The sandboxed grader runs a student's controller this way in the confined child, where it
     lives, and gets back only the forces: it replays the run from them in its own process and
     asks the controller again at samples it picks (``pendlab_grader.ex08_swing_up.checks``).
+    There it runs inside the rules of the call that returned the controller, which withhold
+    :func:`held_run` from the student's own code but not from this run.
     """
-    run = held_run(
+    run = _held_run(
         p,
         lambda x: controller(np.array(x)),
         x0,

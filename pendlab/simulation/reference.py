@@ -3,9 +3,10 @@
 Every grading check that needs the true behaviour of a loop runs it here, so that "the rod fell",
 "the run diverged" and "caught" mean one thing everywhere: a run stops early when a
 :class:`Stops` condition is reached, and otherwise ends in the outcome of
-:func:`pendlab.criteria.outcomes` (caught when upright and still at the end). Unlike
-:func:`pendlab.simulate`, a reference run is never withheld: the grader's own versions of the
-students' loops use it while the students' simulation is.
+:func:`pendlab.criteria.outcomes` (caught when upright and still at the end). Like
+:func:`pendlab.simulate`, a reference run is withheld from a student's function that the
+exercise asks to build a loop (:mod:`pendlab.withholding`); the grader's own versions of the
+students' loops, which use it, run outside those rules.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from scipy.integrate import solve_ivp
 from .. import criteria, kernel
 from ..model import coefficients
 from ..params import Params, as_params
+from ..withholding import require_available
 from .laws import ControlLaw, clip
 
 __all__ = ["ReferenceRun", "Stops", "reference_run"]
@@ -159,6 +161,7 @@ def reference_run(
     >>> lost.outcome, lost.x.shape[1] < t.size
     ('fell', True)
     """
+    require_available("simulation.reference_run")
     p = as_params(p)
     t = np.asarray(t, dtype=float).reshape(-1)
     law = ControlLaw.from_arguments(K, None)
