@@ -122,15 +122,38 @@ def test_the_kalman_gain_for_swapped_intensities_fails():
 
 @pytest.mark.slow
 def test_the_kalman_gain_beats_the_placed_observer_on_every_case_drawn():
-    # The check draws unseen parameters where linear theory puts the Kalman gain's error
-    # variance below 0.7 of the placed observer's; one simulated run must then agree.
+    # The check keeps only noise on which the Kalman gain wins by the margin: so a correct
+    # answer, within the check's 1e-3 of it, wins too, on every case it meets.
     from pendlab_grader.ex06_output_feedback import checks as ex06
 
     for p, actuator, sensor in ex06.kalman_cases(True):
-        noise = ex06._noise("margin", sensor, actuator, grid=ex06.KALMAN_GRID)
-        kalman = ex06.estimation_error(p, kalman_gain(p, *noise.intensities()), noise)
+        noise = ex06.kalman_noise(p, actuator, sensor)
+        L = kalman_gain(p, *noise.intensities())
+        kalman = ex06.estimation_error(p, L * (1 + 1e-3), noise)
         placed = ex06.estimation_error(p, ex06._placed(p)[1], noise)
-        assert kalman < 0.9 * placed, (p, kalman / placed)
+        assert kalman < placed, (p, kalman / placed)
+
+
+def test_noise_on_which_even_the_kalman_gain_loses_is_drawn_again(monkeypatch):
+    # One finite run is a sample: on an unlucky one the Kalman gain loses to the placed
+    # observer, and a correct answer would fail. Such noise is drawn again; if it never wins,
+    # the case itself is wrong, and that is the grader's error, not the student's.
+    from pendlab_grader.ex06_output_feedback import checks as ex06
+
+    runs = []
+
+    def error(p, L, noise):
+        drawn = float(noise.w[1])  # which sequence this is
+        runs.append(drawn)
+        placed = np.allclose(L, ex06._placed(p)[1])
+        return 1.0 if placed else (2.0 if drawn == runs[0] else 0.5)
+
+    monkeypatch.setattr(ex06, "estimation_error", error)
+    noise = ex06.kalman_noise(PRESETS["A"], 0.1, (0.001, 0.001))
+    assert float(noise.w[1]) != runs[0]  # the first draw lost and was not used
+    monkeypatch.setattr(ex06, "estimation_error", lambda p, L, noise: 1.0)
+    with pytest.raises(AssertionError, match="no noise of 20 drawn"):
+        ex06.kalman_noise(PRESETS["A"], 0.1, (0.001, 0.001))
 
 
 def test_the_graders_observed_loop_agrees_with_a_tight_adaptive_integration():

@@ -228,10 +228,36 @@ def kalman_cases(hidden: bool) -> list[tuple[Params, float, tuple[float, float]]
     return cases
 
 
+def kalman_noise(p: Params, actuator: float, sensor: tuple[float, float]):
+    """The noise sequences of a Kalman case of `p`: drawn for the case, and drawn again until the
+    steady-state Kalman gain's estimate beats the placed observer's on them by
+    :data:`~.spec.KALMAN_MARGIN`.
+
+    One finite run of the nonlinear loop is a sample: on an unlucky one even the Kalman gain
+    may lose to the placed observer. Such a case would fail a correct answer; it is not used.
+    """
+    rng = rng_for(f"{ASSIGNMENT}/kalman/{describe(p)}")
+    A, B, C = linear_model(p)
+    placed = _placed(p)[1]
+    for _ in range(spec.KALMAN_DRAWS):
+        seed = int(rng.integers(2**31))
+        noise = noise_sequences(KALMAN_GRID, actuator=actuator, sensor=sensor, seed=seed)
+        QN, RN = noise.intensities()
+        kalman = control.lqe(A, B, C, QN, RN)[0]
+        if estimation_error(p, kalman, noise) <= spec.KALMAN_MARGIN * estimation_error(
+            p, placed, noise
+        ):
+            return noise
+    raise AssertionError(
+        f"no noise of {spec.KALMAN_DRAWS} drawn for {describe(p)} lets the Kalman gain beat the "
+        "placed observer: the case is not one linear theory said it was"
+    )
+
+
 @graded_check(ASSIGNMENT, "kalman_gain")
 def check_kalman_gain(answers, hidden):
     for p, actuator, sensor in kalman_cases(hidden):
-        noise = _noise(f"{ASSIGNMENT}/kalman/{describe(p)}", sensor, actuator, grid=KALMAN_GRID)
+        noise = kalman_noise(p, actuator, sensor)
         QN, RN = noise.intensities()
         where = f"for {describe(p)}, QN = {QN[0, 0]:.3g}, RN = diag({RN[0, 0]:.3g}, {RN[1, 1]:.3g})"
         answer = call(answers, "kalman_gain", p, QN.copy(), RN.copy(), context=where)
@@ -242,10 +268,4 @@ def check_kalman_gain(answers, hidden):
             raise CheckFailed(
                 f"L is not the steady-state Kalman gain {where}: the actuator noise enters "
                 "through B (control.lqe(A, B, C, QN, RN)), QN is its intensity, RN the sensor's"
-            )
-        kalman = estimation_error(p, L, noise)
-        placed = estimation_error(p, _placed(p)[1], noise)
-        if not kalman < placed:
-            raise CheckFailed(
-                f"with your L the estimate is not better than with the placed observer {where}"
             )

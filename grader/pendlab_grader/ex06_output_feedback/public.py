@@ -118,20 +118,13 @@ def _simulate_output_feedback() -> list[dict]:
 def _kalman_gain() -> list[dict]:
     made = []
     for p, actuator, sensor in ex06.kalman_cases(False):
-        noise = ex06._noise(
-            f"{ex06.ASSIGNMENT}/kalman/{describe(p)}", sensor, actuator, grid=ex06.KALMAN_GRID
-        )
+        # Noise on which the Kalman gain beats the placed observer by a margin, as the check
+        # draws it: an L as close to the recorded gain as the check requires beats it too.
+        noise = ex06.kalman_noise(p, actuator, sensor)
         QN, RN = noise.intensities()
         where = f"for {describe(p)}, QN = {QN[0, 0]:.3g}, RN = diag({RN[0, 0]:.3g}, {RN[1, 1]:.3g})"
         A, B, C = linear_model(p)
         expected = control.lqe(A, B, C, QN, RN)[0]
-        # The check also runs the placed loop with this L and with the placed observer and
-        # requires the Kalman gain's estimate to be the better. Here it is so by a margin, so
-        # for an L as close to the recorded gain as the check requires, and the self-check
-        # compares the gain alone.
-        kalman = ex06.estimation_error(p, expected, noise)
-        if not kalman < 0.9 * ex06.estimation_error(p, ex06._placed(p)[1], noise):
-            raise AssertionError(f"the Kalman gain does not beat the placed observer {where}")
         steps = [
             require(
                 f"L is not the steady-state Kalman gain {where}: the actuator noise enters through "

@@ -32,6 +32,12 @@ PLACED_OBSERVER_POLES = OBSERVER_POLES
 #: (the trace of its covariance) below this fraction of the placed observer's, so that one
 #: simulated run tells them apart on every case drawn (tests/test_checks.py measures it).
 KALMAN_ADVANTAGE = 0.7
+#: A case's noise sequences are kept only where, on them, the steady-state Kalman gain's
+#: estimation error (mean square from KALMAN_FROM s on) is at most this fraction of the placed
+#: observer's; otherwise they are drawn again, at most KALMAN_DRAWS times. A gain as close to the
+#: Kalman gain as the check requires then beats the placed observer too, on every case.
+KALMAN_MARGIN = 0.9
+KALMAN_DRAWS = 20
 
 #: The autograded test cells, by grade_id, in notebook order.
 CELLS = {
@@ -117,9 +123,10 @@ PAGE = {
             "puts the Kalman gain clearly ahead of the placed observer"
         ),
         against=(
-            "the steady-state Kalman gain (`control.lqe`, to a relative 10⁻³); then, on the "
-            "same noise sequences, the placed loop's estimation error from 2 s on must be "
-            "smaller with your L than with the observer placed at {−5, −6, −7, −8}"
+            "the steady-state Kalman gain (`control.lqe`, to a relative 10⁻³). Each case's "
+            "noise sequences are ones on which that gain's estimation error in the placed loop, "
+            "from 2 s on, is at most 0.9 of the observer placed at {−5, −6, −7, −8}: the grader "
+            "draws them again until it is so, so a gain that passes beats the placed one"
         ),
     ),
     "interpretation": ByHand(
