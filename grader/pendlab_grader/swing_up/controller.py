@@ -88,8 +88,8 @@ def rod_energy(x: ArrayLike, p: Params | str) -> NDArray[np.float64] | float:
 def _rod_energy(x: NDArray[np.float64], p: Params) -> NDArray[np.float64] | float:
     # The generated kernel's energy, not pendlab.energy: that one is withheld while a student's
     # rod_energy is graded, and the grader's own stands in beside it.
-    e = np.asarray(kernel.energy(p.M, p.m, p.l, p.g, 0.0, x[2], x[3], np.cos), dtype=float)
-    return e.item() if x.ndim == 1 else e
+    at_rest = kernel.energy(p.M, p.m, p.l, p.g, 0.0, x[2], x[3], np.cos)
+    return float(at_rest) if np.ndim(at_rest) == 0 else np.asarray(at_rest, dtype=float)
 
 
 def upright_energy(p: Params | str) -> float:
