@@ -29,6 +29,21 @@ __all__ = ["cases"]
 TRAJECTORY = within(1e-3, 1e-3)
 
 
+def _force_steps(where: str, u_max: float) -> list[dict]:
+    """The steps every run of simulate_saturated takes first: U within ±u_max, and U the
+    saturated force sat(−K x) of the student's own X."""
+    return [
+        reject(
+            f"the applied force exceeds u_max {where}",
+            {"exceeds": "U", "bound": u_max * (1 + 1e-6) + 1e-9},
+        ),
+        require(
+            f"U is not the saturated force sat(−K x) of your own run {where}",
+            close("U", law(arg(1), "X", u_max=arg(3)), within(1e-3, 1e-3 * u_max)),
+        ),
+    ]
+
+
 def _simulate_saturated() -> list[dict]:
     t = np.linspace(0.0, 10.0, 501)
     p, design, u_max, x0 = PRESETS["A"], "place", 2.0, np.array([0.0, 0.0, 0.15, 0.0])
@@ -50,14 +65,7 @@ def _simulate_saturated() -> list[dict]:
         ),
     )
     steps = [
-        reject(
-            f"the applied force exceeds u_max {where}",
-            {"exceeds": "U", "bound": u_max * (1 + 1e-6) + 1e-9},
-        ),
-        require(
-            f"U is not the saturated force sat(−K x) of your own run {where}",
-            close("U", law(arg(1), "X", u_max=arg(3)), within(1e-3, 1e-3 * u_max)),
-        ),
+        *_force_steps(where, u_max),
         accept(close("X", reference, TRAJECTORY)),
         reject(
             f"your plant is driven by the unsaturated force −K x {where}: the Saturation block "
@@ -105,14 +113,7 @@ def _falling_start(p, K, u_max: float, t: np.ndarray) -> dict:
         ),
     )
     steps = [
-        reject(
-            f"the applied force exceeds u_max {where}",
-            {"exceeds": "U", "bound": u_max * (1 + 1e-6) + 1e-9},
-        ),
-        require(
-            f"U is not the saturated force sat(−K x) of your own run {where}",
-            close("U", law(arg(1), "X", u_max=arg(3)), within(1e-3, 1e-3 * u_max)),
-        ),
+        *_force_steps(where, u_max),
         reject(
             f"the rod falls {where}, but your run goes on to the end of t: stop it when the rod "
             "falls (a terminal event at |φ| = π/2), so that fewer columns come back",
