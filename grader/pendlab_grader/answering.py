@@ -72,20 +72,13 @@ class OutOfTime(TimeoutError):
 
 @dataclasses.dataclass(frozen=True)
 class _TimedStops(Stops):
-    """:class:`~pendlab.simulation.reference.Stops` that also end a run served for a call, at
+    """:class:`~pendlab.simulation.stops.Stops` that also end a run served for a call, at
     that call's deadline: the student chooses the horizon and the gain, which may make a run
     arbitrarily long."""
 
     def reached(self, x):
         _in_time()
         return super().reached(x)
-
-    def events(self):
-        def in_time(_t, _x):
-            _in_time()
-            return 1.0
-
-        return (*super().events(), in_time)
 
 
 def _in_time() -> None:
@@ -112,7 +105,7 @@ def as_gain(K) -> np.ndarray:
 
 
 def until_fall(p, K, x0, t, *, u_max=None, atol):
-    """The grader's loop u = sat(−K x) at the times t (RK45, rtol = 1e-8), stopped when the rod
+    """The grader's loop u = sat(−K x) at the times t (RK45, rtol = 1e-8), stopped where the rod
     falls: a lost rod is not followed, so fewer columns come back."""
     run = reference_run(
         p, x0, t, K=K, u_max=u_max, stops=STOPS, method="RK45", rtol=1e-8, atol=atol

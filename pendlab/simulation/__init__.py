@@ -6,8 +6,10 @@ The modules, one idea each:
 - ``batch``: :func:`pendlab.simulate_many` and :func:`pendlab.region_of_attraction`;
 - :mod:`~pendlab.simulation.reference`: the grader's loop with explicit stop conditions;
 - :mod:`~pendlab.simulation.laws`: the control law u = law(t, x) and the Saturation block;
-- ``closed_loop``: the loops' right-hand sides, all on :func:`pendlab.kernel.rates`;
-- ``engine`` and ``fixed_step``: the adaptive engine and the fixed-step batch integrator;
+- ``loop``: the loop composer, one right-hand side for every loop, on :func:`pendlab.kernel.rates`;
+- ``engine`` and ``fixed_step``: the two integrators, adaptive and fixed-step Runge–Kutta;
+- ``stops``: when a run stops early, for both;
+- ``closed_loop`` and ``held``: the bookkeeping of :func:`pendlab.simulate` and the digital loop;
 - ``records`` (:class:`pendlab.Simulation`, :class:`pendlab.SimulationBatch`) and
   ``validation``: the results and the argument checks.
 
@@ -19,8 +21,9 @@ from ..withholding import SimulationWithheld, withheld
 from .batch import region_of_attraction, simulate_many
 from .laws import ControlLaw, ControllerError
 from .records import Simulation, SimulationBatch
-from .reference import ReferenceRun, Stops, reference_run
+from .reference import ReferenceRun, reference_run
 from .single import simulate
+from .stops import Stops
 
 __all__ = [
     "ControlLaw",

@@ -14,10 +14,10 @@ from .. import criteria
 from ..feedback import check_u_max
 from ..params import Params, as_params
 from ..withholding import require_available
-from .engine import Bounds
 from .fixed_step import integrate_batch
 from .laws import ControlLaw
 from .records import SimulationBatch
+from .stops import Stops
 from .validation import batch_states, positive
 
 __all__ = ["region_of_attraction", "simulate_many"]
@@ -90,9 +90,12 @@ def simulate_many(
     )
 
 
-def _bounds(r_max, v_max, omega_max) -> Bounds:
-    return Bounds(
-        positive("r_max", r_max), positive("v_max", v_max), positive("omega_max", omega_max), 0
+def _bounds(r_max, v_max, omega_max) -> Stops:
+    return Stops(
+        fall=False,
+        r_max=positive("r_max", r_max),
+        v_max=positive("v_max", v_max),
+        omega_max=positive("omega_max", omega_max),
     )
 
 

@@ -1,14 +1,16 @@
-"""The adaptive integration engine: segments with a held input, bounds checked after each step."""
+"""The adaptive integrator: segments with a held input, the stop condition checked after each
+step (and, where asked, located inside the step), output at requested times."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
-from scipy import integrate
+from scipy import integrate, optimize
 
-__all__ = ["METHODS", "Bounds", "Engine", "segment_grid"]
+from .stops import Stops
+
+__all__ = ["METHODS", "Engine", "segment_grid"]
 
 METHODS = {
     "RK45": integrate.RK45,
@@ -20,36 +22,25 @@ METHODS = {
 }
 
 
-@dataclass
-class Bounds:
-    r_max: float
-    v_max: float
-    omega_max: float
-    max_steps: int
-
-    def violation(self, r, v, w) -> str | None:
-        if abs(r) <= self.r_max and abs(v) <= self.v_max and abs(w) <= self.omega_max:
-            return None
-        for name, value, limit, unit in (
-            ("r", r, self.r_max, "m"),
-            ("v", v, self.v_max, "m/s"),
-            ("omega", w, self.omega_max, "rad/s"),
-        ):
-            if not math.isfinite(value):
-                return f"{name} = {value} is not finite"
-            if abs(value) > limit:
-                return f"|{name}| = {abs(value):.4g} {unit} exceeds {name}_max = {limit:.4g}"
-        return "the state is not finite"  # pragma: no cover - one of the above holds
-
-
 class Engine:
-    """Integrates segment by segment, recording output points and checking the bounds."""
+    """Integrates segment by segment, recording output points and checking the stop condition.
 
-    def __init__(self, solver_cls, rtol, atol, limits: Bounds, t_eval):
+    After each solver step the state is held to `stops`; with `locate`, the time where it
+    stops is found inside the step (where :meth:`~pendlab.simulation.stops.Stops.margin` crosses zero on the step's dense
+    output, as ``solve_ivp`` locates a terminal event) and the output ends there. `max_steps`
+    solver steps in all end any run.
+    """
+
+    def __init__(
+        self, solver_cls, rtol, atol, stops: Stops, t_eval, max_steps: int, locate: bool = False
+    ):
         self.solver_cls = solver_cls
         self.rtol = rtol
         self.atol = atol
-        self.limits = limits
+        self.stops = stops
+        self.max_steps = max_steps
+        self.locate = locate
+        self.stopped: str | None = None
         self.t_eval = t_eval
         self.steps = 0
         self.first_step = None
@@ -83,32 +74,39 @@ class Engine:
         if self.first_step is not None:
             kwargs["first_step"] = min(self.first_step, t1 - t0)
         solver = self.solver_cls(rhs, t0, z0, t1, rtol=self.rtol, atol=self.atol, **kwargs)
-        limits = self.limits
+        stops = self.stops
         while solver.status == "running":
             message = solver.step()
             self.steps += 1
             if solver.status == "failed":
                 self.failure = f"the solver failed at t = {solver.t:.6g} s: {message}"
                 break
-            y = solver.y
-            bad = limits.violation(y[0], y[1], y[3])
+            y, t_now, interp = solver.y, solver.t, None
+            bad = stops.violation(y.tolist())
+            if bad is not None:
+                self.stopped = stops.reached(y.tolist())
+                if self.locate:
+                    interp = solver.dense_output()
+                    t_now = self._stop_time(interp, solver.t_old, solver.t)
+                    y = interp(t_now)
             if te is None:
                 if bad is not None or last or solver.status == "running":
-                    ts.append(solver.t)
+                    ts.append(t_now)
                     zs.append(y.copy())
             elif pending.size:
-                n = np.searchsorted(pending, solver.t, side="right")
+                n = np.searchsorted(pending, t_now, side="right")
                 if n:
-                    interp = solver.dense_output()
+                    interp = interp or solver.dense_output()
                     ts.extend(pending[:n].tolist())
                     zs.extend(interp(pending[:n]).T)
                     pending = pending[n:]
             if bad is not None:
-                self.failure = f"diverged at t = {solver.t:.6g} s: {bad}"
+                self.failure = f"diverged at t = {t_now:.6g} s: {bad}"
                 break
-            if self.steps >= limits.max_steps:
+            if self.steps >= self.max_steps:
+                self.stopped = "diverged"
                 self.failure = (
-                    f"stopped at t = {solver.t:.6g} s after max_steps = {limits.max_steps} "
+                    f"stopped at t = {solver.t:.6g} s after max_steps = {self.max_steps} "
                     "solver steps"
                 )
                 break
@@ -120,6 +118,19 @@ class Engine:
         if proposed is not None and proposed > 0:
             self.first_step = proposed
         return ts, zs, solver.y
+
+    def _stop_time(self, interp, t_old: float, t: float) -> float:
+        """Where within the step from t_old to t the run reached its stop condition: the zero
+        of :meth:`~pendlab.simulation.stops.Stops.margin` on the step's dense output (t itself if none is bracketed)."""
+        margin = self.stops.margin
+
+        def room(time):
+            return margin(interp(time).tolist())
+
+        if room(t_old) > 0 and room(t) <= 0:
+            eps = 4 * np.finfo(float).eps
+            return float(optimize.brentq(room, t_old, t, xtol=eps, rtol=eps))
+        return t
 
 
 def segment_grid(t_final, sample_time, noise_period):

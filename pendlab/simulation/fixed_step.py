@@ -1,4 +1,10 @@
-"""The fixed-step batch integrator: classical Runge–Kutta across all columns at once."""
+"""The fixed-step integrator: classical Runge–Kutta on a loop's rows, one run or a batch.
+
+:func:`rk4` is the one fixed step of the course: on plain floats it moves one run (the digital
+loop of :mod:`~pendlab.simulation.held`, the grader's observed loop), on arrays a batch of runs as columns at once
+(:func:`integrate_batch`, for :func:`pendlab.simulate_many` and the maps of which starts a
+controller catches).
+"""
 
 from __future__ import annotations
 
@@ -8,13 +14,25 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import kernel
 from ..model import coefficients
 from ..params import Params
-from .engine import Bounds
-from .laws import ControlLaw, clip
+from .laws import ControlLaw
+from .loop import Loop
+from .stops import Stops
 
-__all__ = ["BatchResult", "integrate_batch"]
+__all__ = ["BatchResult", "integrate_batch", "rk4"]
+
+
+def rk4(rates, t: float, z, h: float):
+    """One classical Runge–Kutta step of h from the rows z at time t; ``rates(t, z)`` gives ż
+    as rows (floats or arrays alike)."""
+    k1 = rates(t, z)
+    k2 = rates(t + 0.5 * h, [a + 0.5 * h * k for a, k in zip(z, k1, strict=True)])
+    k3 = rates(t + 0.5 * h, [a + 0.5 * h * k for a, k in zip(z, k2, strict=True)])
+    k4 = rates(t + h, [a + h * k for a, k in zip(z, k3, strict=True)])
+    sixth = h / 6.0
+    steps = zip(z, k1, k2, k3, k4, strict=True)
+    return [a + sixth * (d1 + 2.0 * (d2 + d3) + d4) for a, d1, d2, d3, d4 in steps]
 
 
 @dataclass(frozen=True)
@@ -29,10 +47,6 @@ class BatchResult:
     t_diverged: NDArray[np.float64]
 
 
-def _rates(c, X, u):
-    return np.stack(kernel.rates(c, X[1], X[2], X[3], u, np.sin, np.cos))
-
-
 def integrate_batch(
     p: Params,
     X0: NDArray[np.float64],
@@ -40,17 +54,13 @@ def integrate_batch(
     law: ControlLaw,
     u_max: float | None,
     dt: float,
-    bounds: Bounds,
+    stops: Stops,
     record_every: int | None,
 ) -> BatchResult:
     """Integrate every column of X0 under u = sat(law) with RK4 of step about `dt` (rounded
     down to divide t_final); a column is frozen when it leaves the bounded region."""
-    c = coefficients(p)
-    limit = math.inf if u_max is None else u_max
-
-    def command(t, X):
-        return clip(law.batch(t, X), limit)
-
+    loop = Loop(coefficients(p), law, math.inf if u_max is None else u_max)
+    rates = loop.rates
     n_steps = max(1, math.ceil(t_final / dt - 1e-9))
     h = t_final / n_steps
     N = X0.shape[1]
@@ -59,7 +69,6 @@ def integrate_batch(
     x_final = X0.copy()
     peak = np.abs(X0)
     t_div = np.full(N, np.nan)
-    lim = np.array([bounds.r_max, bounds.v_max, np.inf, bounds.omega_max])[:, None]
     record = record_every is not None
     t_out = x_out = u_out = None
     if record:
@@ -68,9 +77,9 @@ def integrate_batch(
         x_out = np.full((4, N, steps_out.size), np.nan)
         u_out = np.full((N, steps_out.size), np.nan)
         x_out[:, :, 0] = X0
-        u_out[:, 0] = command(0.0, X0)
+        u_out[:, 0] = loop.applied(0.0, X0)
         i_out = 1
-    bad0 = ~np.all(np.abs(X0) <= lim, axis=0)
+    bad0 = ~_kept(stops, X0)
     if np.any(bad0):
         t_div[bad0] = 0.0
         keep = ~bad0
@@ -79,17 +88,9 @@ def integrate_batch(
         if active.size == 0:
             break
         t = i * h
-        k1 = _rates(c, X, command(t, X))
-        X2 = X + 0.5 * h * k1
-        k2 = _rates(c, X2, command(t + 0.5 * h, X2))
-        X3 = X + 0.5 * h * k2
-        k3 = _rates(c, X3, command(t + 0.5 * h, X3))
-        X4 = X + h * k3
-        k4 = _rates(c, X4, command(t + h, X4))
-        X = X + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-        size = np.abs(X)
-        ok = np.all(size <= lim, axis=0)  # False for NaN too
-        peak[:, active[ok]] = np.maximum(peak[:, active[ok]], size[:, ok])
+        X = np.array(rk4(rates, t, list(X), h))
+        ok = _kept(stops, X)
+        peak[:, active[ok]] = np.maximum(peak[:, active[ok]], np.abs(X[:, ok]))
         if not ok.all():
             gone = ~ok
             t_div[active[gone]] = t + h
@@ -97,7 +98,12 @@ def integrate_batch(
             active, X = active[ok], X[:, ok]
         if record and i + 1 == steps_out[i_out]:
             x_out[:, active, i_out] = X
-            u_out[active, i_out] = command(t + h, X)
+            u_out[active, i_out] = loop.applied(t + h, X)
             i_out += 1
     x_final[:, active] = X
     return BatchResult(t_out, x_out, u_out, x_final, peak, t_div)
+
+
+def _kept(stops: Stops, X) -> NDArray[np.bool_]:
+    inside, standing = stops.kept(X)
+    return np.asarray(inside & standing, dtype=bool).reshape(X.shape[1])

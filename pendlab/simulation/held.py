@@ -17,12 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import kernel
 from ..model import coefficients
 from ..params import Params
 from ..withholding import require_available
-from .laws import ControllerError, one_force
-from .reference import Stops
+from .fixed_step import rk4
+from .laws import ControllerError, ZeroOrderHold, one_force
+from .loop import Loop
+from .stops import Stops
 
 __all__ = ["MAX_STEP", "HeldRun", "forces_asked", "held_run"]
 
@@ -38,7 +39,7 @@ class HeldRun:
     """The samples of a :func:`held_run`. Its fields:
 
     ``x``, shape (4, k + 1)
-        The samples x_0 … x_k; k = n unless a :class:`~pendlab.simulation.reference.Stops`
+        The samples x_0 … x_k; k = n unless a :class:`~pendlab.simulation.stops.Stops`
         condition was
         reached during interval k, whose end is then not a sample.
     ``u``, shape (k,)
@@ -60,32 +61,23 @@ def _at(x) -> str:
     return "x = (" + ", ".join(f"{value:.4g}" for value in x) + ")"
 
 
-def _held_interval(c: tuple, x: tuple, u: float, h: float, steps: int, stops: Stops):
+def _held_interval(loop: Loop, x: list, u: float, h: float, steps: int, stops: Stops):
     """`steps` Runge–Kutta steps of h of (11) with the force u held, from x (plain floats).
 
     Returns ``(state, None)``, or ``(state, condition)`` as soon as a step reaches a `stops`
     condition ("fell" or "diverged").
     """
-    rates = kernel.rates
-    r, v, phi, w = x
-    state = x
+    rates = loop.rates
+
+    def held(t, z):
+        return rates(t, z, u)
+
     for _ in range(steps):
-        _, a1, _, b1 = rates(c, v, phi, w, u)
-        v2, phi2, w2 = v + 0.5 * h * a1, phi + 0.5 * h * w, w + 0.5 * h * b1
-        _, a2, _, b2 = rates(c, v2, phi2, w2, u)
-        v3, phi3, w3 = v + 0.5 * h * a2, phi + 0.5 * h * w2, w + 0.5 * h * b2
-        _, a3, _, b3 = rates(c, v3, phi3, w3, u)
-        v4, phi4, w4 = v + h * a3, phi + h * w3, w + h * b3
-        _, a4, _, b4 = rates(c, v4, phi4, w4, u)
-        r += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
-        phi += (h / 6.0) * (w + 2.0 * (w2 + w3) + w4)
-        v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        w += (h / 6.0) * (b1 + 2.0 * (b2 + b3) + b4)
-        state = (r, v, phi, w)
-        condition = stops.reached(state)
+        x = rk4(held, 0.0, x, h)
+        condition = stops.reached(x)
         if condition is not None:
-            return state, condition
-    return state, None
+            return x, condition
+    return x, None
 
 
 def held_run(
@@ -144,18 +136,18 @@ def _held_run(p, controller, x0, sample_time, n, u_max=None, delay=0, stops=None
     """:func:`held_run` where it runs a student's controller for the grader (the sandbox's
     loop), inside the rules that withhold the simulation from the student's own code."""
     stops = Stops() if stops is None else stops
-    c = coefficients(p)
+    loop = Loop(coefficients(p))
     steps = max(1, math.ceil(sample_time / MAX_STEP - 1e-9))
     h = sample_time / steps
-    x = tuple(float(value) for value in np.asarray(x0, dtype=float).reshape(4))
+    x = np.asarray(x0, dtype=float).reshape(4).tolist()
     samples, forces, asked = [x], [], []
-    pending = [0.0] * delay
+    hold = ZeroOrderHold(delay, math.inf if u_max is None else u_max)
     stopped = None
     for k in range(int(n)):
-        if until is not None and until(k, x):
+        if until is not None and until(k, tuple(x)):
             break
         try:
-            value = controller(x)
+            value = controller(tuple(x))
         except Exception as error:
             raise ControllerError(
                 f"{type(error).__name__} at t = {k * sample_time:.4g} s, {_at(x)}: {error}",
@@ -163,11 +155,8 @@ def _held_run(p, controller, x0, sample_time, n, u_max=None, delay=0, stops=None
             ) from error
         force = one_force(value, f"at t = {k * sample_time:.4g} s, {_at(x)}")
         asked.append(force)
-        pending.append(force)
-        u = pending.pop(0)
-        if u_max is not None:
-            u = min(max(u, -u_max), u_max)
-        x, stopped = _held_interval(c, x, u, h, steps, stops)
+        u = hold.apply(force)
+        x, stopped = _held_interval(loop, x, u, h, steps, stops)
         if stopped is not None:
             break
         samples.append(x)

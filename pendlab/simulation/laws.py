@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..feedback import as_gain
 
-__all__ = ["ControlLaw", "ControllerError", "clip", "one_force"]
+__all__ = ["ControlLaw", "ControllerError", "ZeroOrderHold", "clip", "one_force"]
 
 
 class ControllerError(RuntimeError):
@@ -77,7 +77,9 @@ class ControlLaw:
     """u = law(t, x): state feedback u = −K x, or any function of time and state.
 
     Build it with :meth:`from_arguments`. ``gain`` is the row K of u = −K x (zeros for no
-    force), or None for a function; the right-hand sides use it for their fast path.
+    force), or None for a function. ``force(t, x)`` is the commanded force for the state (or
+    estimate) given as its rows x = (r, v, φ, ω): plain floats give one float, arrays (a batch
+    as columns) an array, as the right-hand sides of :mod:`~pendlab.simulation.loop` use it.
 
     Examples
     --------
@@ -116,24 +118,42 @@ class ControlLaw:
             return cls(gain=None, function=controller)
         return cls(gain=np.zeros(4))
 
+    def __post_init__(self):
+        object.__setattr__(self, "force", self._gained() if self.gain is not None else self._asked)
+
+    def _gained(self):
+        # The gain's entries as plain floats, or as per-column arrays for a batch whose runs
+        # have gains of their own; bound once, since the right-hand sides call this the most.
+        k0, k1, k2, k3 = self.gain.tolist() if self.gain.ndim == 1 else list(self.gain)
+
+        def force(t, x):
+            """u = −K x for the rows x = (r, v, φ, ω): the one place it is written."""
+            return -(k0 * x[0] + k1 * x[1] + k2 * x[2] + k3 * x[3])
+
+        return force
+
+    def _asked(self, t, x):
+        if type(x[0]) is float:
+            return one_force(
+                self._function_at(t, np.array(x)), f"at t = {t:.6g} s", "controller(t, x)"
+            )
+        return self.batch(t, np.array(x))
+
     def __call__(self, t: float, x: NDArray[np.float64]) -> float:
         """The commanded force at time t and state (or estimate) x, one float."""
-        if self.gain is not None:
-            return -float(self.gain @ x)
-        return one_force(self._function_at(t, x), f"at t = {t:.6g} s", "controller(t, x)")
+        return self.force(t, np.asarray(x, dtype=float).tolist())
 
     def along(self, t: NDArray[np.float64], X: NDArray[np.float64]) -> NDArray[np.float64]:
         """The commanded forces along a recorded run: X of shape (4, T) at the times t."""
         if self.gain is not None:
-            return -(self.gain @ X)
+            return self.force(t, X)
         return np.array([self(time, x) for time, x in zip(t, X.T, strict=True)])
 
     def batch(self, t: float, X: NDArray[np.float64]) -> NDArray[np.float64]:
         """The forces for a batch of states as columns of X, (4, n): a vectorised function
         ``controller(t, X)`` returns n forces (or one for all)."""
         if self.gain is not None:
-            k = self.gain
-            return -(k[0] * X[0] + k[1] * X[1] + k[2] * X[2] + k[3] * X[3])
+            return self.force(t, X)
         u = np.asarray(self._function_at(t, X), dtype=float)
         if u.shape not in ((), (X.shape[1],)):
             raise ValueError(
@@ -150,3 +170,25 @@ class ControlLaw:
             raise ControllerError(
                 f"the controller raised {type(err).__name__} at t = {t:.6g} s: {err}", t
             ) from err
+
+
+class ZeroOrderHold:
+    """The digital loop's hold: each force asked at a sample is applied over one sample period,
+    `delay` samples late (a force from before the first sample is 0), plus any actuator noise,
+    through the Saturation block.
+
+    Examples
+    --------
+    >>> hold = ZeroOrderHold(delay=1, limit=2.0)
+    >>> [hold.apply(force) for force in (5.0, -1.0, 0.5)]
+    [0.0, 2.0, -1.0]
+    """
+
+    def __init__(self, delay: int = 0, limit: float = math.inf):
+        self.pending = [0.0] * int(delay)
+        self.limit = limit
+
+    def apply(self, asked: float, noise: float = 0.0) -> float:
+        """The force held over the period that begins with the sample that asked `asked`."""
+        self.pending.append(asked)
+        return clip(self.pending.pop(0) + noise, self.limit)

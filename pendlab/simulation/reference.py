@@ -2,7 +2,7 @@
 
 Every grading check that needs the true behaviour of a loop runs it here, so that "the rod fell",
 "the run diverged" and "caught" mean one thing everywhere: a run stops early when a
-:class:`Stops` condition is reached, and otherwise ends in the outcome of
+:class:`~pendlab.simulation.stops.Stops` condition is reached, and otherwise ends in the outcome of
 :func:`pendlab.criteria.outcomes` (caught when upright and still at the end). Like
 :func:`pendlab.simulate`, a reference run is withheld from a student's function that the
 exercise asks to build a loop (:mod:`pendlab.withholding`); the grader's own versions of the
@@ -16,55 +16,17 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.integrate import solve_ivp
 
-from .. import criteria, kernel
+from .. import criteria
 from ..model import coefficients
 from ..params import Params, as_params
 from ..withholding import require_available
-from .laws import ControlLaw, clip
+from .engine import METHODS, Engine
+from .laws import ControlLaw
+from .loop import Loop
+from .stops import FOLLOW_SWINGS, Stops
 
-__all__ = ["ReferenceRun", "Stops", "reference_run"]
-
-
-@dataclass(frozen=True)
-class Stops:
-    """When a run stops before its last time.
-
-    ``fall`` (default True)
-        Stop when the rod falls, ``|φ|`` = :data:`pendlab.criteria.FALL_ANGLE`: outcome "fell".
-    ``r_max`` (default 100.0)
-        Stop when the cart runs beyond ``|r|`` = r_max [m], or the state is not finite: outcome
-        "diverged", as :func:`pendlab.simulate`'s bounded region.
-    """
-
-    fall: bool = True
-    r_max: float = 100.0
-
-    def reached(self, x: NDArray[np.float64]) -> str | None:
-        """The condition a state x (r, v, φ, ω, …) has reached: "fell", "diverged" or None."""
-        # Plain floats: the fixed-step loops test every step.
-        if not all(map(math.isfinite, x)) or abs(x[0]) >= self.r_max:
-            return "diverged"
-        if self.fall and abs(x[2]) >= criteria.FALL_ANGLE:
-            return "fell"
-        return None
-
-    def events(self):
-        """The conditions as terminal events of ``solve_ivp``, in the order fall, diverged."""
-
-        def falls(_t, x):
-            return criteria.FALL_ANGLE - abs(x[2])
-
-        def runs_away(_t, x):
-            return self.r_max - abs(x[0])
-
-        falls.terminal = runs_away.terminal = True
-        return (falls, runs_away) if self.fall else (runs_away,)
-
-
-#: Follow the open-loop rod through its swings: only running away stops it.
-FOLLOW_SWINGS = Stops(fall=False)
+__all__ = ["FOLLOW_SWINGS", "ReferenceRun", "Stops", "reference_run"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +40,7 @@ class ReferenceRun:
     ``u``, shape (n,)
         The applied (saturated) force.
     ``stopped``
-        "fell" or "diverged" if a :class:`Stops` condition ended the run early, else None.
+        "fell" or "diverged" if a :class:`~pendlab.simulation.stops.Stops` condition ended the run early, else None.
     ``requested``
         How many times were asked for.
     """
@@ -142,7 +104,8 @@ def reference_run(
     stops : Stops, default Stops()
         When to stop early.
     method, rtol, atol
-        The ``solve_ivp`` solver and its tolerances.
+        The adaptive solver (a name of :data:`~pendlab.simulation.engine.METHODS`) and its
+        tolerances.
 
     Returns
     -------
@@ -165,29 +128,10 @@ def reference_run(
     p = as_params(p)
     t = np.asarray(t, dtype=float).reshape(-1)
     law = ControlLaw.from_arguments(K, None)
-    k0, k1, k2, k3 = law.gain.tolist()
-    limit = math.inf if u_max is None else float(u_max)
-    c = coefficients(p)
-
-    def rhs(_t, x):
-        r, v, phi, w = x.tolist()
-        return kernel.rates(c, v, phi, w, clip(-(k0 * r + k1 * v + k2 * phi + k3 * w), limit))
-
-    solution = solve_ivp(
-        rhs,
-        (t[0], t[-1]),
-        np.asarray(x0, dtype=float),
-        method=method,
-        t_eval=t,
-        rtol=rtol,
-        atol=atol,
-        events=stops.events(),
-    )
-    stopped = None
-    if solution.status == 1:
-        hit = [events.size > 0 for events in solution.t_events]
-        stopped = "fell" if stops.fall and hit[0] else "diverged"
-    elif solution.status != 0:
-        stopped = "diverged"
-    x = solution.y
-    return ReferenceRun(solution.t, x, clip(law.along(solution.t, x), limit), stopped, t.size)
+    loop = Loop(coefficients(p), law, math.inf if u_max is None else float(u_max))
+    # Unbounded steps: a reference run ends at its last time or where it stops.
+    engine = Engine(METHODS[method], rtol, atol, stops, t, max_steps=math.inf, locate=True)
+    times, states, _ = engine.run(loop.scalar(), t[0], t[-1], np.asarray(x0, dtype=float), True)
+    times = np.asarray(times, dtype=float)
+    x = np.array(states).T if states else np.zeros((4, 0))
+    return ReferenceRun(times, x, loop.applied(times, x), engine.stopped, t.size)

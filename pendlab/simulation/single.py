@@ -25,9 +25,10 @@ from ..observer import as_observer
 from ..params import Params, as_params
 from ..withholding import require_available
 from .closed_loop import Run
-from .engine import METHODS, Bounds, Engine
+from .engine import METHODS, Engine
 from .laws import ControlLaw
 from .records import Simulation
+from .stops import Stops
 from .validation import positive, standard_deviation, state0
 
 __all__ = ["simulate"]
@@ -157,18 +158,19 @@ def simulate(
     s_std = standard_deviation("sensor_noise", sensor_noise, 2)
     a_std = standard_deviation("actuator_noise", actuator_noise, 1)
     noise_period = positive("noise_period", noise_period, allow_none=True, unit=" (in s)")
-    bounds = Bounds(
-        positive("r_max", r_max),
-        positive("v_max", v_max),
-        positive("omega_max", omega_max),
-        int(positive("max_steps", max_steps)),
+    bounded = Stops(
+        fall=False,
+        r_max=positive("r_max", r_max),
+        v_max=positive("v_max", v_max),
+        omega_max=positive("omega_max", omega_max),
     )
     engine = Engine(
         _solver(method),
         positive("rtol", rtol),
         positive("atol", atol),
-        bounds,
+        bounded,
         _output_times(t_eval, t_final),
+        max_steps=int(positive("max_steps", max_steps)),
     )
     observer_object = None
     if observer is not None:

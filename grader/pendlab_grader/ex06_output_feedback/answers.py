@@ -9,8 +9,10 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from pendlab import kernel
 from pendlab.model import coefficients
+from pendlab.simulation.fixed_step import rk4
+from pendlab.simulation.laws import ControlLaw
+from pendlab.simulation.loop import LinearObserver, Loop
 
 from ..answering import STOPS, answer, as_gain, upright
 
@@ -28,45 +30,46 @@ def observed_loop(p, K, L, x0, t, w, eta, *, substeps: int = 4):
     y = C x + η, u = −K x̂ + w on the plant, the observer fed y and the commanded −K x̂, x̂(0) = 0;
     the noise w (N,) and η (2, N) interpolated linearly between the times t. Between two grid
     points the noise is a straight line and the right-hand side smooth, so classical Runge–Kutta
-    with `substeps` steps per interval is accurate to about 1e-8 (tests/test_checks.py compares
-    it with DOP853 at rtol = 1e-12). Returns (X, Xhat, U) at the times t; shorter if the rod fell.
+    (:func:`pendlab.simulation.fixed_step.rk4` on the loop's
+    :class:`~pendlab.simulation.loop.Loop`, in plain floats) with `substeps` steps per interval
+    is accurate to about 1e-8 (tests/test_checks.py compares it with DOP853 at rtol = 1e-12).
+    Returns (X, Xhat, U) at the times t; shorter if the rod fell.
     """
     A, B, C = upright(p)
     K = as_gain(K)[0]
     L = np.asarray(L, dtype=float).reshape(4, 2)
-    t = np.asarray(t, dtype=float)
-    w = np.asarray(w, dtype=float).reshape(-1)
-    eta = np.asarray(eta, dtype=float).reshape(2, -1)
-    c = coefficients(p)
-    F = A - L @ C  # x̂̇ = (A − LC) x̂ + B u + L y
-    b = B[:, 0]
-
-    def rhs(z, force_noise, measured_noise):
-        x, xhat = z[:4], z[4:]
-        command = -float(K @ xhat)
-        plant = kernel.rates(c, x[1], x[2], x[3], command + force_noise)
-        y = np.array([x[0], x[2]]) + measured_noise
-        return np.concatenate([plant, F @ xhat + b * command + L @ y])
-
-    z = np.concatenate([np.asarray(x0, dtype=float), np.zeros(4)])
+    t = np.asarray(t, dtype=float).tolist()
+    w = np.asarray(w, dtype=float).reshape(-1).tolist()
+    eta_r, eta_phi = np.asarray(eta, dtype=float).reshape(2, -1).tolist()
+    law = ControlLaw(gain=K)
+    loop = Loop(
+        coefficients(p),
+        law,
+        observer=LinearObserver((A - L @ C).tolist(), B[:, 0].tolist(), L.tolist()),
+    )
+    z = [*np.asarray(x0, dtype=float).tolist(), 0.0, 0.0, 0.0, 0.0]
     states = [z]
-    for i in range(t.size - 1):
-        h = (t[i + 1] - t[i]) / substeps
-        dw = (w[i + 1] - w[i]) / substeps
-        deta = (eta[:, i + 1] - eta[:, i]) / substeps
+    for i in range(len(t) - 1):
+        t0 = t[i]
+        h = (t[i + 1] - t0) / substeps
+        # The noise of the interval as straight lines through its ends, in time.
+        slope = 1.0 / (t[i + 1] - t0)
+        w0, dw = w[i], (w[i + 1] - w[i]) * slope
+        r0, dr = eta_r[i], (eta_r[i + 1] - eta_r[i]) * slope
+        f0, df = eta_phi[i], (eta_phi[i + 1] - eta_phi[i]) * slope
+
+        def rates(time, rows, t0=t0, w0=w0, dw=dw, r0=r0, dr=dr, f0=f0, df=df):
+            s = time - t0
+            return loop.rates(time, rows, None, w0 + s * dw, (r0 + s * dr, f0 + s * df))
+
         for k in range(substeps):
-            w0, e0 = w[i] + k * dw, eta[:, i] + k * deta
-            k1 = rhs(z, w0, e0)
-            k2 = rhs(z + 0.5 * h * k1, w0 + 0.5 * dw, e0 + 0.5 * deta)
-            k3 = rhs(z + 0.5 * h * k2, w0 + 0.5 * dw, e0 + 0.5 * deta)
-            k4 = rhs(z + h * k3, w0 + dw, e0 + deta)
-            z = z + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+            z = rk4(rates, t0 + k * h, z, h)
         if STOPS.reached(z) is not None:
             break
         states.append(z)
     Z = np.array(states).T
     X, Xhat = Z[:4], Z[4:]
-    return X, Xhat, -(K @ Xhat) + w[: Z.shape[1]]
+    return X, Xhat, law.force(None, Xhat) + np.asarray(w[: Z.shape[1]])
 
 
 @answer("simulate_output_feedback")
