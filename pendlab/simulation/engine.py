@@ -26,9 +26,9 @@ class Engine:
     """Integrates segment by segment, recording output points and checking the stop condition.
 
     After each solver step the state is held to `stops`; with `locate`, the time where it
-    stops is found inside the step (where :meth:`~pendlab.simulation.stops.Stops.margin` crosses zero on the step's dense
-    output, as ``solve_ivp`` locates a terminal event) and the output ends there. `max_steps`
-    solver steps in all end any run.
+    stops is found inside the step (where :meth:`~pendlab.simulation.stops.Stops.margin`
+    crosses zero on the step's dense output, as ``solve_ivp`` locates a terminal event) and
+    the output ends there. `max_steps` solver steps in all end any run.
     """
 
     def __init__(
@@ -121,7 +121,8 @@ class Engine:
 
     def _stop_time(self, interp, t_old: float, t: float) -> float:
         """Where within the step from t_old to t the run reached its stop condition: the zero
-        of :meth:`~pendlab.simulation.stops.Stops.margin` on the step's dense output (t itself if none is bracketed)."""
+        of :meth:`~pendlab.simulation.stops.Stops.margin` on the step's dense output (t itself
+        if none is bracketed)."""
         margin = self.stops.margin
 
         def room(time):

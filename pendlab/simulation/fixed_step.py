@@ -1,9 +1,9 @@
 """The fixed-step integrator: classical Runge–Kutta on a loop's rows, one run or a batch.
 
-:func:`rk4` is the one fixed step of the course: on plain floats it moves one run (the digital
-loop of :mod:`~pendlab.simulation.held`, the grader's observed loop), on arrays a batch of runs as columns at once
-(:func:`integrate_batch`, for :func:`pendlab.simulate_many` and the maps of which starts a
-controller catches).
+:func:`rk4` is the one fixed step of the course: on plain floats it moves one run (the
+digital loop of :mod:`~pendlab.simulation.held`, the grader's observed loop), on arrays a batch
+of runs as columns at once (:func:`integrate_batch`, for :func:`pendlab.simulate_many` and the
+maps of which starts a controller catches).
 """
 
 from __future__ import annotations

@@ -2,9 +2,10 @@
 composed into one right-hand side ż = F(t, z).
 
 Every simulation of the course integrates a :class:`Loop`: :func:`pendlab.simulate` and the
-reference runs with the adaptive engine (:mod:`~pendlab.simulation.engine`), batches, the digital loop and the
-grader's observed loop with the fixed-step Runge–Kutta method (:mod:`~pendlab.simulation.fixed_step`). The signal
-path is the one of :func:`pendlab.simulate`::
+reference runs with the adaptive engine (:mod:`~pendlab.simulation.engine`); batches, the
+digital loop and the grader's observed loop with the fixed-step Runge–Kutta method
+(:mod:`~pendlab.simulation.fixed_step`). The signal path is the one of
+:func:`pendlab.simulate`::
 
     u_cmd = law(t, x̂)                       (x̂ = x without an observer; or a held force)
     u     = sat(u_cmd + actuator noise)     → the plant ẋ = f(x) + g(x) u, kernel.rates

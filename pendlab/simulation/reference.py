@@ -40,7 +40,8 @@ class ReferenceRun:
     ``u``, shape (n,)
         The applied (saturated) force.
     ``stopped``
-        "fell" or "diverged" if a :class:`~pendlab.simulation.stops.Stops` condition ended the run early, else None.
+        "fell" or "diverged" if a :class:`~pendlab.simulation.stops.Stops` condition ended
+        the run early, else None.
     ``requested``
         How many times were asked for.
     """
