@@ -111,7 +111,7 @@ def test_the_observed_loop_in_floats_is_the_observer_written_with_matrices():
     loop = Loop(coefficients(P), ControlLaw.from_arguments(K, None), 5.0, observer)
     z = [0.1, -0.2, 0.3, 0.4, 0.0, 0.1, 0.2, -0.1]
     noise = (0.01, (0.002, -0.001))
-    rates = loop.rates(0.0, z, None, *noise)
+    rates = loop.rates(0.0, z, *noise)
     x, xhat = np.array(z[:4]), np.array(z[4:])
     u_cmd = -(K @ xhat).item()
     y = SYS.C @ x + np.array(noise[1])

@@ -99,7 +99,6 @@ class Run:
         xhat = xhat0
         u_cmd = 0.0
         hold = ZeroOrderHold(0, self.limit)
-        held = Loop(self.loop.c)
         for j in range(len(bounds) - 1):
             t0, t1 = bounds[j], bounds[j + 1]
             if noise_flags[j]:
@@ -108,7 +107,9 @@ class Run:
                 y_k = OUTPUT_MATRIX @ x + self.n_s
                 u_cmd = self.law(t0, x if observer is None else xhat)
             u = hold.apply(u_cmd, self.n_a)
-            ts, zs, x_next = self.engine.run(held.scalar(u), t0, t1, x, j == len(bounds) - 2)
+            ts, zs, x_next = self.engine.run(
+                self.loop.scalar(held=u), t0, t1, x, j == len(bounds) - 2
+            )
             if ts:
                 X = np.array(zs).T
                 self.t.append(np.asarray(ts, dtype=float))

@@ -26,11 +26,26 @@ __all__ = ["BatchResult", "integrate_batch", "rk4"]
 def rk4(rates, t: float, z, h: float):
     """One classical Runge–Kutta step of h from the rows z at time t; ``rates(t, z)`` gives ż
     as rows (floats or arrays alike)."""
-    k1 = rates(t, z)
-    k2 = rates(t + 0.5 * h, [a + 0.5 * h * k for a, k in zip(z, k1, strict=True)])
-    k3 = rates(t + 0.5 * h, [a + 0.5 * h * k for a, k in zip(z, k2, strict=True)])
-    k4 = rates(t + h, [a + h * k for a, k in zip(z, k3, strict=True)])
+    hh = 0.5 * h
     sixth = h / 6.0
+    if len(z) == 4:
+        # The plant's four rows, written out: the digital loop takes some ten thousand steps
+        # a run one state at a time, and the lists of the general case cost as much as (11).
+        z0, z1, z2, z3 = z
+        a0, a1, a2, a3 = rates(t, z)
+        b0, b1, b2, b3 = rates(t + hh, (z0 + hh * a0, z1 + hh * a1, z2 + hh * a2, z3 + hh * a3))
+        c0, c1, c2, c3 = rates(t + hh, (z0 + hh * b0, z1 + hh * b1, z2 + hh * b2, z3 + hh * b3))
+        d0, d1, d2, d3 = rates(t + h, (z0 + h * c0, z1 + h * c1, z2 + h * c2, z3 + h * c3))
+        return [
+            z0 + sixth * (a0 + 2.0 * (b0 + c0) + d0),
+            z1 + sixth * (a1 + 2.0 * (b1 + c1) + d1),
+            z2 + sixth * (a2 + 2.0 * (b2 + c2) + d2),
+            z3 + sixth * (a3 + 2.0 * (b3 + c3) + d3),
+        ]
+    k1 = rates(t, z)
+    k2 = rates(t + hh, [a + hh * k for a, k in zip(z, k1, strict=True)])
+    k3 = rates(t + hh, [a + hh * k for a, k in zip(z, k2, strict=True)])
+    k4 = rates(t + h, [a + h * k for a, k in zip(z, k3, strict=True)])
     steps = zip(z, k1, k2, k3, k4, strict=True)
     return [a + sixth * (d1 + 2.0 * (d2 + d3) + d4) for a, d1, d2, d3, d4 in steps]
 

@@ -67,11 +67,7 @@ def _held_interval(loop: Loop, x: list, u: float, h: float, steps: int, stops: S
     Returns ``(state, None)``, or ``(state, condition)`` as soon as a step reaches a `stops`
     condition ("fell" or "diverged").
     """
-    rates = loop.rates
-
-    def held(t, z):
-        return rates(t, z, u)
-
+    held = loop.held(u)
     for _ in range(steps):
         x = rk4(held, 0.0, x, h)
         condition = stops.reached(x)

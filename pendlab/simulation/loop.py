@@ -93,24 +93,22 @@ class Loop:
             self.observer = LinearObserver.of(observer)
         else:
             self.observer = _ObserverObject(observer)
-        #: ``rates(t, z, u_cmd=None, n_a=0.0, n_s=(0.0, 0.0))``: ż at time t for the rows z,
-        #: with the commanded force `u_cmd` if given (a held force) or else the law's, actuator
+        #: ``rates(t, z, n_a=0.0, n_s=(0.0, 0.0))``: ż at time t for the rows z, with actuator
         #: noise `n_a` and sensor noise `n_s` = (on r, on φ).
         self.rates = self._composed()
 
     def _composed(self):
-        """The loop's ``rates(t, z, u_cmd=None, n_a=0.0, n_s=(0.0, 0.0))``, its parts bound
-        once: the right-hand side is called some ten thousand times a run."""
+        """The loop's ``rates(t, z, n_a=0.0, n_s=(0.0, 0.0))``, its parts bound once: the
+        right-hand side is called some ten thousand times a run."""
         c, observer, limit = self.c, self.observer, self.limit
         force = None if self.law is None else self.law.force
         plant = kernel.rates
         trig = (np.sin, np.cos)  # for array rows
 
-        def rates(t, z, u_cmd=None, n_a=0.0, n_s=(0.0, 0.0)):
+        def rates(t, z, n_a=0.0, n_s=(0.0, 0.0)):
             r, v, phi, w = z[0], z[1], z[2], z[3]
             estimate = z if observer is None else z[4:]
-            if u_cmd is None:
-                u_cmd = force(t, estimate)
+            u_cmd = force(t, estimate)
             u = u_cmd + n_a if limit == math.inf else clip(u_cmd + n_a, limit)
             moved = plant(c, v, phi, w, u) if type(phi) is float else plant(c, v, phi, w, u, *trig)
             if observer is None:
@@ -120,19 +118,37 @@ class Loop:
 
         return rates
 
+    def held(self, u: float):
+        """``rates(t, z)`` of the plant alone with the force u held through the Saturation
+        block: the loop between two samples of a digital controller."""
+        c, plant = self.c, kernel.rates
+        u = clip(u, self.limit)
+
+        def rates(t, z):
+            return plant(c, z[1], z[2], z[3], u)
+
+        return rates
+
     def applied(self, t, z, n_a=0.0):
         """The force that reaches the plant, sat(law(t, x̂) + n_a), for the rows z (or an array
         whose rows they are)."""
         estimate = z if self.observer is None else z[4:]
         return clip(self.law.force(t, estimate) + n_a, self.limit)
 
-    def scalar(self, u_cmd=None, n_a=0.0, n_s=(0.0, 0.0)):
-        """ż = F(t, z) for one state as an array, as scipy's solvers call it."""
+    def scalar(self, n_a=0.0, n_s=(0.0, 0.0), *, held: float | None = None):
+        """ż = F(t, z) for one state as an array, as scipy's solvers call it: :attr:`rates`
+        with the noise given, or :meth:`held` of the force `held`."""
+        if held is not None:
+            rates = self.held(held)
+
+            def rhs(t, y):
+                return rates(t, y.tolist())
+
+            return rhs
         rates = self.rates
-        if n_s is not None:
-            n_s = tuple(float(value) for value in n_s)
+        n_s = tuple(float(value) for value in n_s)
 
         def rhs(t, y):
-            return rates(t, y.tolist(), u_cmd, n_a, n_s)
+            return rates(t, y.tolist(), n_a, n_s)
 
         return rhs

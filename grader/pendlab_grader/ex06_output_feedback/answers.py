@@ -60,7 +60,7 @@ def observed_loop(p, K, L, x0, t, w, eta, *, substeps: int = 4):
 
         def rates(time, rows, t0=t0, w0=w0, dw=dw, r0=r0, dr=dr, f0=f0, df=df):
             s = time - t0
-            return loop.rates(time, rows, None, w0 + s * dw, (r0 + s * dr, f0 + s * df))
+            return loop.rates(time, rows, w0 + s * dw, (r0 + s * dr, f0 + s * df))
 
         for k in range(substeps):
             z = rk4(rates, t0 + k * h, z, h)

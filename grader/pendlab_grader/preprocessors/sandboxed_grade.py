@@ -181,6 +181,8 @@ class SandboxedGrade(NbGraderPreprocessor):
         student = str(resources["nbgrader"].get("student", ""))
         try:
             box.start()
+            ran = time.monotonic() - started
+            self.log.debug("%s: the answer cells ran in %.2f s", assignment, ran)
             for cell, result in zip(answers, box.cell_results, strict=True):
                 count = labels[id(cell)]
                 cell.execution_count = count
@@ -191,7 +193,14 @@ class SandboxedGrade(NbGraderPreprocessor):
             with grading_draws(secret, assignment, student, submission):
                 for cell in tests:
                     cell.execution_count = labels[id(cell)]
+                    checked = time.monotonic()
                     cell.outputs = [self._verdict(box, checks, assignment, cell)]
+                    self.log.debug(
+                        "%s: %s checked in %.2f s",
+                        assignment,
+                        cell.metadata.get("nbgrader", {}).get("grade_id"),
+                        time.monotonic() - checked,
+                    )
         finally:
             box.close()
             SPARES.done()  # the template stays for the next notebook; a plain spare would not
