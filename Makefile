@@ -1,6 +1,7 @@
 # pendlab: every target sets itself up from a fresh clone.
 #   make check  the quick loop (under a minute): lint, the generated kernel, the fast tests
 #   make test   lint, then the whole test suite (pytest)
+#   make test-ordinary-user   as root: the sandbox's tests again as an ordinary user (CI runs it)
 #   make book   the HTML book, strictly, into _build/html
 #   make pdf    the book as one PDF (needs xelatex and latexmk), into _build/latex/pendlab.pdf
 # .venv is (re)built when it is missing or older than pyproject.toml or grader/pyproject.toml.
@@ -14,12 +15,13 @@ STAMP := $(VENV)/.installed
 export PATH := $(BIN):$(PATH)
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: check test book pdf lint bench bench-full clean help grade release grade-parallel export feedback \
+.PHONY: check test test-ordinary-user book pdf lint bench bench-full clean help grade release grade-parallel export feedback \
 	roster cluster-certificates
 
 help:
 	@echo "make check   the quick loop: lint, the generated kernel and the fast tests"
 	@echo "make test    lint and run the test suite"
+	@echo "make test-ordinary-user   the sandbox's tests again, the grader an ordinary user (as root)"
 	@echo "make book    build the HTML book into _build/html"
 	@echo "make pdf     build the book as a PDF into _build/latex/pendlab.pdf (xelatex)"
 	@echo "make bench   run the benchmarks in bench/ (quick sizes; make bench-full: all)"
@@ -56,6 +58,11 @@ check: $(STAMP) lint
 # the graded course) are made once.
 test: lint
 	$(BIN)/python -m pytest -n auto --dist loadfile
+
+# As root, the sandbox's tests again with the grader an ordinary user (bwrap's user namespace
+# rather than setpriv); CI runs it after `make test`. As an ordinary user, `make test` did.
+test-ordinary-user: $(STAMP)
+	$(BIN)/python tests/ordinary_user.py
 
 # The execution cache and Sphinx's incremental build look only at each page's own source, but
 # the pages compute with pendlab and read exercises/: when those change, the next build starts

@@ -8,6 +8,9 @@ readable by other users otherwise. As an ordinary user, the command simply runs.
 When neither works, :func:`ordinary_user` skips with the reason — except under ``CI=true``,
 where a test that cannot run is a failure.
 
+Run as a script (``make test-ordinary-user``, a step of CI after ``make test``), it runs the
+sandbox's own tests again with the grader the ordinary user: :data:`AS_ORDINARY_USER`.
+
 :func:`run_as` is the general form, for tests with several accounts (an instructor and students
 sharing nbgrader's exchange): it runs a command as a named account, with directories of the
 test's own (root's private temporary directories) made reachable read-write the same way.
@@ -138,20 +141,26 @@ def run_as(
 
 
 def run_as_ordinary_user(
-    argv: list[str], *, cwd: str, env: dict[str, str], timeout: float = 1800
+    argv: list[str],
+    *,
+    cwd: str,
+    env: dict[str, str],
+    timeout: float = 1800,
+    capture: bool = True,
 ) -> subprocess.CompletedProcess:
-    """Run `argv` as the ordinary user (see the module's docstring); return the result."""
+    """Run `argv` as the ordinary user (see the module's docstring); return the result, its
+    output captured unless `capture` is False."""
     ids = ordinary_user()
     if ids is None:
         return subprocess.run(
-            argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+            argv, cwd=cwd, env=env, capture_output=capture, text=True, timeout=timeout
         )
     env = {**env, "HOME": cwd, "USER": USER}
     return subprocess.run(
         [*_view(), "--chdir", cwd, "--", *_become(*ids), *argv],
         cwd=cwd,
         env=env,
-        capture_output=True,
+        capture_output=capture,
         text=True,
         timeout=timeout,
     )
@@ -176,3 +185,55 @@ def user_directory() -> str:
     os.chmod(path, 0o755)
     give_to_ordinary_user(path)
     return path
+
+
+#: The tests of the sandbox that hold again with the grader an ordinary user (bwrap's user
+#: namespace instead of setpriv, ``/dev/shm`` the child's to write, its working directory its
+#: own): the child's confinement and limits, the forked children, what one child leaves the next.
+AS_ORDINARY_USER = ("test_sandbox.py", "test_forkserver.py", "test_sandbox_isolation.py")
+
+
+def main() -> int:
+    """Run :data:`AS_ORDINARY_USER` as the ordinary user, on every core; pytest's exit code."""
+    if os.geteuid() != 0:
+        print("already an ordinary user: `make test` ran the sandbox's tests as one")
+        return 0
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = os.path.dirname(here)
+    work = user_directory()
+    try:
+        done = run_as_ordinary_user(
+            [
+                sys.executable,
+                "-m",
+                "pytest",
+                "-n",
+                "auto",
+                "--dist",
+                "loadfile",
+                "-p",
+                "no:cacheprovider",
+                f"--basetemp={os.path.join(work, 'tmp')}",
+                "--rootdir",
+                root,
+                "-c",
+                os.path.join(root, "pyproject.toml"),
+                *(os.path.join(here, name) for name in AS_ORDINARY_USER),
+            ],
+            cwd=work,
+            env={
+                "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
+                "PYTHONDONTWRITEBYTECODE": "1",
+                "LANG": "C.UTF-8",
+                **({"CI": os.environ["CI"]} if "CI" in os.environ else {}),
+            },
+            timeout=3600,
+            capture=False,
+        )
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return done.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -9,7 +9,6 @@ import shutil
 import sqlite3
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -911,54 +910,3 @@ def test_refusals_name_the_cause_and_the_fix(monkeypatch, tmp_path):
     with pytest.raises(SandboxUnavailable, match="max_user_namespaces") as raised:
         Sandbox(["x = 1"], limits=LIMITS, timeouts=FAST).start()
     assert "\n" not in str(raised.value)
-
-
-@pytest.fixture
-def user_dir():
-    """A directory the ordinary user owns, outside root's private temporary directories."""
-    import shutil
-
-    from ordinary_user import user_directory
-
-    if os.environ.get("PENDLAB_TEST_ORDINARY_USER"):
-        pytest.skip("already running as the ordinary user")
-    path = user_directory()
-    yield Path(path)
-    shutil.rmtree(path, ignore_errors=True)
-
-
-@pytest.mark.slow
-def test_the_sandbox_holds_the_same_for_a_grader_that_is_not_root(user_dir):
-    """This file's tests and the forked children's again, with the grader an ordinary user
-    (bwrap's user namespace)."""
-    from ordinary_user import run_as_ordinary_user
-
-    work = user_dir
-    env = {
-        "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
-        "PENDLAB_TEST_ORDINARY_USER": "1",
-        "PYTHONDONTWRITEBYTECODE": "1",
-        "LANG": "C.UTF-8",
-    }
-    here = os.path.dirname(os.path.abspath(__file__))
-    done = run_as_ordinary_user(
-        [
-            sys.executable,
-            "-m",
-            "pytest",
-            "-q",
-            "-p",
-            "no:cacheprovider",
-            f"--basetemp={work / 'tmp'}",
-            "--rootdir",
-            os.path.dirname(here),
-            "-c",
-            os.path.join(os.path.dirname(here), "pyproject.toml"),
-            os.path.join(here, "test_sandbox.py"),
-            os.path.join(here, "test_forkserver.py"),
-        ],
-        cwd=str(work),
-        env=env,
-    )
-    assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-3000:]
-    assert " passed" in done.stdout, done.stdout[-3000:]

@@ -389,53 +389,6 @@ def test_what_an_honest_notebook_needs_still_works(server):
         assert "shell" in box.cell_results[1].outputs[0]["text"]
 
 
-@pytest.fixture
-def user_dir():
-    """A directory the ordinary user owns, outside root's private temporary directories."""
-    import shutil
-
-    from ordinary_user import user_directory
-
-    if os.environ.get("PENDLAB_TEST_ORDINARY_USER"):
-        pytest.skip("already running as the ordinary user")
-    path = user_directory()
-    yield Path(path)
-    shutil.rmtree(path, ignore_errors=True)
-
-
-@pytest.mark.slow
-def test_the_same_holds_for_a_grader_that_is_not_root(user_dir):
-    """This file's tests again, with the grader an ordinary user (bwrap's user namespace,
-    where ``/dev/shm`` is the child's to write and its working directory its own)."""
-    from ordinary_user import run_as_ordinary_user
-
-    here = os.path.dirname(os.path.abspath(__file__))
-    done = run_as_ordinary_user(
-        [
-            sys.executable,
-            "-m",
-            "pytest",
-            "-q",
-            "-p",
-            "no:cacheprovider",
-            f"--basetemp={user_dir / 'tmp'}",
-            "--rootdir",
-            os.path.dirname(here),
-            "-c",
-            os.path.join(os.path.dirname(here), "pyproject.toml"),
-            os.path.abspath(__file__),
-        ],
-        cwd=str(user_dir),
-        env={
-            "PATH": os.environ.get("PATH", "/usr/bin:/bin"),
-            "PENDLAB_TEST_ORDINARY_USER": "1",
-            "PYTHONDONTWRITEBYTECODE": "1",
-            "LANG": "C.UTF-8",
-        },
-    )
-    assert done.returncode == 0, done.stdout[-6000:] + done.stderr[-3000:]
-
-
 @pytest.mark.process
 def test_a_child_started_on_its_own_is_held_to_the_same_filter():
     cells = [
