@@ -13,9 +13,10 @@
    submission; on 2 cores ≥ 1.6× faster than one worker; the same scores all three ways.
 
 Run: ``python bench/bench_grading.py [--full] [--students N] [--baseline-students B]
-[--repeat R] [--assignments ID ...] [--no-class]``. By default (``make bench``) the class has 2
-students and the process-per-submission baseline grades 1 of them, compared a notebook at a
-time; ``--full`` (``make bench-full``) grades the class of 6 students, 48 notebooks, every way.
+[--repeat R] [--assignments ID ...] [--no-class]``. By default (``make bench``) the one student
+is graded once each way, the class has 2 students and the process-per-submission baseline
+grades 1 of them, compared a notebook at a time; ``--full`` (``make bench-full``) takes the best
+of 2 for the one student and grades the class of 6 students, 48 notebooks, every way.
 """
 
 from __future__ import annotations
@@ -271,13 +272,16 @@ def main() -> None:
         default=None,
         help="students graded a process per submission (1; full: the whole class)",
     )
-    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument(
+        "--repeat", type=int, default=None, help="the one student, best of R runs (1; full: 2)"
+    )
     parser.add_argument("--assignments", nargs="*", default=[], help="only these (default: all)")
     parser.add_argument("--no-class", action="store_true", help="skip the class batch")
     parser.add_argument("--full", action="store_true", help="the class of 48 notebooks, all ways")
     args = parser.parse_args()
     students = args.students or (6 if args.full else 2)
     baseline = args.baseline_students or (students if args.full else 1)
+    args.repeat = args.repeat or (2 if args.full else 1)
     ONLY.extend(args.assignments)
     with tempfile.TemporaryDirectory(prefix="pendlab-bench-") as tmp:
         one_student(Path(tmp), args.repeat)

@@ -9,8 +9,8 @@ nbgrader and libraries. The goal of the grader's move out of the child (the grad
 in the grading process when the child asks): each notebook within 1.2 × the time before it.
 
 Run: ``python bench/bench_versions.py [REVISION] [--full] [--assignments ID ...] [--repeat R]``;
-the revision defaults to the last one before the grader left the course package; best of 2 runs
-(``make bench``), of 3 with ``--full`` (``make bench-full``).
+the revision defaults to the last one before the grader left the course package; one run each
+(``make bench``), the best of 3 with ``--full`` (``make bench-full``).
 """
 
 from __future__ import annotations
@@ -89,10 +89,10 @@ def main() -> None:
         "revision", nargs="?", default=BEFORE_THE_SPLIT, help=f"default {BEFORE_THE_SPLIT}"
     )
     parser.add_argument("--assignments", nargs="*", default=[])
-    parser.add_argument("--repeat", type=int, default=None, help="best of R runs (2; full: 3)")
+    parser.add_argument("--repeat", type=int, default=None, help="best of R runs (1; full: 3)")
     parser.add_argument("--full", action="store_true", help="best of 3")
     options = parser.parse_args()
-    options.repeat = options.repeat or (3 if options.full else 2)
+    options.repeat = options.repeat or (3 if options.full else 1)
     grading.ONLY[:] = options.assignments
     assignments = grading.assignments()
     with tempfile.TemporaryDirectory(prefix="pendlab-versions-") as tmp:
