@@ -12,6 +12,7 @@ from .stops import Stops
 
 __all__ = ["METHODS", "Engine", "segment_grid"]
 
+#: The adaptive solvers of ``scipy.integrate`` by name, as ``simulate(method=...)`` takes them.
 METHODS = {
     "RK45": integrate.RK45,
     "RK23": integrate.RK23,

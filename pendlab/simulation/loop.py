@@ -42,6 +42,8 @@ class LinearObserver:
 
     @classmethod
     def of(cls, observer) -> LinearObserver:
+        """The rows of an observer with ``linear_parts()``, such as
+        :class:`pendlab.observer.LuenbergerObserver`."""
         F, b, L = observer.linear_parts()
         return cls(F.tolist(), b.tolist(), L.tolist())
 
@@ -67,15 +69,16 @@ class _ObserverObject:
 
 class Loop:
     """The right-hand side of one loop: the plant with coefficients `c`
-    (:func:`pendlab.model.coefficients`), the force of `law` (None: each call gives the force,
-    held over a sample period), clipped at `limit`, and optionally an observer whose estimate
-    the law is fed.
+    (``pendlab.model.coefficients``), the force of `law` clipped at `limit` (:attr:`rates`)
+    or a force held between two samples (:meth:`held`), and optionally an observer whose
+    estimate the law is fed.
 
     Parameters
     ----------
     c : tuple
         The kernel's coefficients, floats or per-column arrays.
     law : ControlLaw, optional
+        The law of :attr:`rates`; without it, only :meth:`held` forces.
     limit : float, default math.inf
         The Saturation block's limit [N].
     observer : optional

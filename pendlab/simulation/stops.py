@@ -58,8 +58,8 @@ class Stops:
 
     def margin(self, x) -> float:
         """A quantity that is positive while x is inside and standing and crosses zero where it
-        stops (how far to the nearer limit of |r| and, with ``fall``, of |φ|): a run locates
-        its stop at the zero."""
+        stops (how far to the nearer limit of ``|r|`` and, with ``fall``, of ``|φ|``): a run
+        locates its stop at the zero."""
         room = self.r_max - abs(x[0])
         if self.fall:
             room = min(room, criteria.FALL_ANGLE - abs(x[2]))
