@@ -83,13 +83,14 @@ class Engine:
                 self.failure = f"the solver failed at t = {solver.t:.6g} s: {message}"
                 break
             y, t_now, interp = solver.y, solver.t, None
-            bad = stops.violation(y.tolist())
-            if bad is not None:
-                self.stopped = stops.reached(y.tolist())
-                if self.locate:
-                    interp = solver.dense_output()
-                    t_now = self._stop_time(interp, solver.t_old, solver.t)
-                    y = interp(t_now)
+            state = y.tolist()
+            # One test a step; the message only once, where the run stops.
+            self.stopped = stops.reached(state)
+            bad = None if self.stopped is None else stops.violation(state)
+            if bad is not None and self.locate:
+                interp = solver.dense_output()
+                t_now = self._stop_time(interp, solver.t_old, solver.t)
+                y = interp(t_now)
             if te is None:
                 if bad is not None or last or solver.status == "running":
                     ts.append(t_now)
@@ -97,7 +98,8 @@ class Engine:
             elif pending.size:
                 n = np.searchsorted(pending, t_now, side="right")
                 if n:
-                    interp = interp or solver.dense_output()
+                    if interp is None:
+                        interp = solver.dense_output()
                     ts.extend(pending[:n].tolist())
                     zs.extend(interp(pending[:n]).T)
                     pending = pending[n:]
